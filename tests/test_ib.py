@@ -122,6 +122,32 @@ def test_spread_interpolate_adjoint(ib, arena, name):
 
 
 @pytest.mark.parametrize("name", ["roma3", "peskin4"])
+def test_fused_kernels_equal_the_per_component_ones(ib, arena, name):
+    """interpolate_faces / spread_faces (one launch) give the per-component kernels' values."""
+    width = ib.KERNELS[name]
+    h = 0.1
+    rng, x0, faces, points, pts = _setup(arena, seed=7, h=h)
+    npts = pts.shape[0]
+    force, volume, out = arena["force"], arena["volume"], arena["out"]
+    force.from_numpy(rng.normal(size=(npts, 3)))
+    volume.from_numpy(rng.random(npts) * h**3)
+    for d in range(3):
+        faces[d].from_numpy(rng.normal(size=faces[d].shape))
+    ib.interpolate_faces(*faces, points, out, ti.math.vec3(*x0), h, width)
+    fused = out.to_numpy()
+    for d in range(3):
+        ib.interpolate_face(faces[d], points, out, d, ti.math.vec3(*x0), h, width)
+        assert np.abs(out.to_numpy()[:, d] - fused[:, d]).max() < 1e-13
+    before = [f.to_numpy() for f in faces]
+    ib.spread_faces(force, volume, points, *faces, ti.math.vec3(*x0), h, 0.3, width)
+    for d in range(3):
+        spread = arena["scratch"][d]
+        spread.fill(0.0)
+        ib.spread_face(force, volume, points, spread, d, ti.math.vec3(*x0), h, 0.3, width)
+        assert np.abs(faces[d].to_numpy() - before[d] - spread.to_numpy()).max() < 1e-12
+
+
+@pytest.mark.parametrize("name", ["roma3", "peskin4"])
 def test_spread_conserves_total_force(ib, arena, name):
     """Σ_faces f h³ = scale Σ_p F_p ΔV_p per component, and the torque-free brute force check."""
     width = ib.KERNELS[name]

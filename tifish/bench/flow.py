@@ -1,11 +1,16 @@
-"""Benchmark `flow`: the full time step (predict, project to the validation tolerance, correct).
+"""Benchmark `flow`: the full time step (predict, force, project to the tolerance, correct).
 
-Case: a closed box (no-slip walls, fluid of water) of n³ cells holding a Gaussian swirl (a
-vortex blob, made divergence free), the moving-body set-up without the body. Per size and
-precision: median wall time of single steps after warm-up, with a Taichi sync around each.
-Also: the multigrid factor, a memory-bandwidth figure (a large array copy by a Taichi kernel in
-the same run) and the bytes the step moves per cell, so the fraction of the bandwidth limit
-shows; ``phiflow_ratio`` only when PhiFlow (`import phi`) is installed.
+Case: a sphere in a box. A closed box (no-slip walls, fluid of water) of n³ cells holding a
+Gaussian swirl (a vortex blob, made divergence free) and a fixed sphere of diameter a quarter
+of the box at its centre, held by the immersed boundary (volume-filling points at 0.75 h, two
+direct-forcing passes, as in the validation cases). Per size and precision: median wall time of
+single steps after warm-up, with a Taichi sync around each. Also: the multigrid factor, a
+memory-bandwidth figure (a large array copy by a Taichi kernel in the same run) and the bytes
+the fluid step moves per cell, so the fraction of the bandwidth limit shows; and, when PhiFlow
+(`import phi`, extra ``[peers]``) is installed, the same 32³ sphere-in-a-box step in PhiFlow
+(semi-Lagrangian advection, explicit diffusion, CG pressure solve with the sphere as an
+obstacle, relative tolerance 1e-5, NumPy backend): ``phiflow_ratio`` = its seconds per step
+over tifish's (float32).
 """
 
 import math
@@ -20,6 +25,8 @@ VISCOSITY = 1e-3         # Pa s
 SWIRL = 0.05             # m/s, peak swirl speed
 BOX = 0.01               # m, box edge
 CFL = 0.3
+SPHERE_DIAMETER = 0.25 * BOX
+PHIFLOW_STEPS = 3
 
 # Arrays streamed once per step (each a cell-sized field; stencil neighbours assumed cached):
 # momentum (read u,v,w; write H) 6, AB2 update (u, H, H_old, p read; u written) 15,
@@ -30,7 +37,8 @@ ARRAYS_FIXED = 6 + 15 + 4 + 9
 ARRAYS_PER_CYCLE = 18 * 8 / 7
 
 
-def _swirl_solver(n: int):
+def _swirl_solver(n: int, sphere: bool = False):
+    """The bench box with n³ cells (and the immersed sphere when ``sphere``)."""
     from tifish.flow.boundary import Boundary
     from tifish.flow.grid import Grid
     from tifish.flow.solver import FlowSolver
@@ -51,14 +59,20 @@ def _swirl_solver(n: int):
         return 0.3 * P[..., 0] * g       # a tilt, so the flow is fully 3-D
     grid.set_velocity(swirl(0), swirl(1), swirl(2))
     solver.make_divergence_free()
+    if sphere:
+        from tifish.body.sphere import sphere_cloud
+        from tifish.flow.ib import RETRACTION, ImmersedBody
+        pos, vol = sphere_cloud(0.5 * SPHERE_DIAMETER, 0.75 * h, centre=(c, c, c),
+                                retraction=RETRACTION * h)
+        solver.forcings.append(ImmersedBody(pos, vol, iterations=2))
     return solver
 
 
 def time_steps(n: int, warmup: int, steps: int) -> dict:
-    """Median ns/cell/step of the swirl box with n³ cells."""
+    """Median ns/cell/step of the sphere in the swirl box with n³ cells."""
     import taichi as ti
 
-    solver = _swirl_solver(n)
+    solver = _swirl_solver(n, sphere=True)
     dt = solver.cfl_dt(CFL)
     for _ in range(warmup):
         solver.step(dt)
@@ -102,31 +116,50 @@ def copy_bandwidth(mbytes: int = 256) -> float:
 
 
 def _phiflow_step_time() -> float | None:
-    """Seconds per step of the 32³ box in PhiFlow, or None when PhiFlow is absent."""
+    """Median seconds per step of the 32³ sphere in the swirl box in PhiFlow, or None when
+    PhiFlow is absent."""
     try:
-        from phi import flow as pf   # noqa: F401
+        import phi.flow as pf
     except ImportError:
         return None
-    from phi.flow import Box, CenteredGrid, StaggeredGrid, advect, diffuse, fluid, \
-        extrapolation
+    import warnings
+
     n = 32
-    domain = dict(x=n, y=n, z=n, bounds=Box(x=BOX, y=BOX, z=BOX),
-                  extrapolation=extrapolation.ZERO)
-    vel = StaggeredGrid(0.0, **domain)
-    pressure = CenteredGrid(0.0, **domain)
-    dt = 1e-3
+    domain = dict(x=n, y=n, z=n, bounds=pf.Box(x=BOX, y=BOX, z=BOX),
+                  extrapolation=pf.extrapolation.ZERO)
+    c = 0.5 * BOX
+    sigma2 = (0.15 * BOX) ** 2
+
+    def swirl(x):
+        px, py = x.vector["x"] - c, x.vector["y"] - c
+        r2 = px ** 2 + py ** 2 + (x.vector["z"] - c) ** 2
+        g = pf.math.exp(-r2 / (2 * sigma2)) * SWIRL / math.sqrt(sigma2)
+        return pf.vec(x=-py * g, y=px * g, z=0.3 * px * g)
+
+    obstacle = pf.Obstacle(pf.Sphere(center=pf.vec(x=c, y=c, z=c),
+                                     radius=0.5 * SPHERE_DIAMETER))
+    dt = CFL * BOX / n / SWIRL
     nu = VISCOSITY / DENSITY
 
+    def project(v, p):
+        solve = pf.Solve("CG", 1e-5, 1e-9, max_iterations=5000, x0=p)
+        return pf.fluid.make_incompressible(v, (obstacle,), solve)
+
     def step(v, p):
-        v = advect.semi_lagrangian(v, v, dt)
-        v = diffuse.explicit(v, nu, dt)
-        v, p = fluid.make_incompressible(v, (), )
-        return v, p
-    vel, pressure = step(vel, pressure)
-    t = time.perf_counter()
-    for _ in range(3):
-        vel, pressure = step(vel, pressure)
-    return (time.perf_counter() - t) / 3
+        v = pf.advect.semi_lagrangian(v, v, dt)
+        v = pf.diffuse.explicit(v, nu, dt)
+        return project(v, p)
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")   # PhiFlow's notes on rank deficiency and sparse formats
+        vel, p = project(pf.StaggeredGrid(swirl, **domain), None)
+        vel, p = step(vel, p)
+        times = []
+        for _ in range(PHIFLOW_STEPS):
+            t = time.perf_counter()
+            vel, p = step(vel, p)
+            times.append(time.perf_counter() - t)
+    return float(np.median(times))
 
 
 def run(quick: bool = False, sizes: tuple[int, ...] | None = None) -> dict:
@@ -142,7 +175,8 @@ def run(quick: bool = False, sizes: tuple[int, ...] | None = None) -> dict:
     warmup, steps = (2, 3) if quick else (3, 7)
     before = runtime.current()
     arch = (before or {}).get("arch", "auto")
-    out: dict = {"case": "closed box, Gaussian swirl, no-slip walls", "sizes": list(sizes),
+    out: dict = {"case": "sphere (D = box/4, immersed boundary) in a closed box with a Gaussian "
+                         "swirl, no-slip walls", "sizes": list(sizes),
                  "load_average_start": os.getloadavg()[0], "cpu_count": os.cpu_count()}
     for prec, key in (("f32", "ns_per_cell_step"), ("f64", "ns_per_cell_step_f64")):
         info = tifish.init(arch=arch, precision=prec, quiet=True)
@@ -174,6 +208,7 @@ def run(quick: bool = False, sizes: tuple[int, ...] | None = None) -> dict:
         out["phiflow_error"] = f"{type(err).__name__}: {err}"
     if phi_t is not None and "ns_per_cell_step" in out:
         ours = out["ns_per_cell_step"]["32"] * 32 ** 3 * 1e-9
+        out["phiflow_s_per_step"] = phi_t
         out["phiflow_ratio"] = phi_t / ours
     out["load_average_end"] = os.getloadavg()[0]
     if before is not None:

@@ -7,6 +7,11 @@ shared equally, so the volumes add up to 4π R³/3 exactly. The outer shell sits
 surface: every point stands for the fluid of the shell it covers, the same half-spacing inset
 as a lattice filling the body (and close to the 0.3 h retraction Breugem 2012 found for
 surface points with a three-point kernel).
+
+``retraction`` moves every point further in: the points fill the sphere of radius
+R − retraction (the volumes still add up to the true 4π R³/3). The forcing of a volume-filled
+cloud reaches past its outer shell, so the no-slip surface the fluid sees lies outside the
+points; `tifish.flow.ib.RETRACTION` is that distance, measured on Stokes flow.
 """
 from __future__ import annotations
 
@@ -24,15 +29,22 @@ def fibonacci_sphere(n: int) -> np.ndarray:
     return np.stack([r * np.cos(a), r * np.sin(a), z], -1)
 
 
-def sphere_cloud(radius: float, spacing: float, centre=(0.0, 0.0, 0.0)
-                 ) -> tuple[np.ndarray, np.ndarray]:
+def sphere_cloud(radius: float, spacing: float, centre=(0.0, 0.0, 0.0),
+                 retraction: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """Points filling a sphere and their volumes.
 
     radius: R, m. spacing: target point spacing Δ, m (≈ 0.75 h for the flow grids).
+    retraction: m, the points fill the sphere of radius R − retraction (see the module note).
     Returns positions (P,3) m (world, around ``centre``) and volumes (P,) m³, Σ = 4π R³/3.
     """
     if radius <= 0 or spacing <= 0:
         raise ValueError("radius and spacing must be positive")
+    if not 0.0 <= retraction < radius:
+        raise ValueError(f"retraction must be in [0, radius), got {retraction!r}")
+    if retraction > 0.0:
+        pos, vol = sphere_cloud(radius - retraction, spacing)
+        vol = vol * (radius / (radius - retraction)) ** 3
+        return pos + np.asarray(centre, float), vol
     n_shells = max(1, int(round(radius / spacing)))
     step = radius / n_shells
     pts, vols = [], []

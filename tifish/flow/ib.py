@@ -45,6 +45,15 @@ from tifish.kernels import ib as kib
 
 Motion = Callable[[float], tuple[np.ndarray, np.ndarray]]
 
+#: Where the no-slip surface of a volume-filled cloud sits, in grid cells h, outside the shell
+#: half a point spacing below its outermost points: the Roma forcing reaches past the points,
+#: so a cloud filling the true body acts as a slightly fatter one. Measured on Stokes flow
+#: through a periodic array of spheres (`tifish validate stokes-sphere`, momentum-balance drag
+#: against Hasimoto / Sangani-Acrivos): with the points filling the true sphere (outer shell
+#: R - Δ/2) the drag is 3.5 % (D/h 8) and 2.8 % (D/h 12) high; filling R - 0.1 h it is
+#: +0.01 % and +0.4 %. Cloud builders retract the points by RETRACTION·h.
+RETRACTION = 0.1
+
 
 @ti.data_oriented
 class ImmersedBody:
@@ -180,13 +189,11 @@ class ImmersedBody:
             self._gains_done = True
         self.Ftot.fill(0.0)
         for it in range(self.iterations):
-            for d in range(3):
-                kib.interpolate_face(faces[d], self.X, self.Ui, d, x0, g.h, self.width)
+            kib.interpolate_faces(*faces, self.X, self.Ui, x0, g.h, self.width)
             kib.direct_forcing(self.Ub, self.Ui, self.gain, self.F, self.Ftot, 1.0 / dt)
             if it == self.iterations - 1:
                 self.slip = float(kib.max_abs_diff(self.Ub, self.Ui))
-            for d in range(3):
-                kib.spread_face(self.F, self.dV, self.X, faces[d], d, x0, g.h, dt, self.width)
+            kib.spread_faces(self.F, self.dV, self.X, *faces, x0, g.h, dt, self.width)
         self._record(solver, t_new, dt, pos, vel)
 
     def _record(self, solver, t_new: float, dt: float, pos, vel) -> None:
@@ -223,6 +230,5 @@ class ImmersedBody:
             self._make_fields(g.dtype)
             self._upload(*self.state(solver.time))
         x0 = ti.math.vec3(*[float(c) for c in g.origin])
-        for d, f in enumerate((g.u, g.v, g.w)):
-            kib.interpolate_face(f, self.X, self.Ui, d, x0, g.h, self.width)
+        kib.interpolate_faces(g.u, g.v, g.w, self.X, self.Ui, x0, g.h, self.width)
         return float(kib.max_abs_diff(self.Ub, self.Ui))

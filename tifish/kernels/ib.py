@@ -137,6 +137,64 @@ def spread_face(force: ti.template(), volume: ti.template(), points: ti.template
                 face[idx] += amount * w[0, a] * w[1, b] * w[2, c]
 
 
+@ti.func
+def _interpolate_one(face: ti.template(), comp: ti.template(), x, x0, h, width: ti.template()):
+    off = ti.Vector([0.5, 0.5, 0.5])
+    off[comp] = 0.0
+    n = ti.Vector([face.shape[0], face.shape[1], face.shape[2]])
+    s = (x - x0) / h - off
+    lo = _lowest(s, width)
+    w = _weights(s, lo, width)
+    acc = 0.0
+    for a, b, c in ti.ndrange(width, width, width):
+        idx = lo + ti.Vector([a, b, c])
+        if 0 <= idx[0] < n[0] and 0 <= idx[1] < n[1] and 0 <= idx[2] < n[2]:
+            acc += w[0, a] * w[1, b] * w[2, c] * face[idx]
+    return acc
+
+
+@ti.func
+def _spread_one(face: ti.template(), comp: ti.template(), x, amount, x0, h,
+                width: ti.template()):
+    off = ti.Vector([0.5, 0.5, 0.5])
+    off[comp] = 0.0
+    n = ti.Vector([face.shape[0], face.shape[1], face.shape[2]])
+    s = (x - x0) / h - off
+    lo = _lowest(s, width)
+    w = _weights(s, lo, width)
+    for a, b, c in ti.ndrange(width, width, width):
+        idx = lo + ti.Vector([a, b, c])
+        if 0 <= idx[0] < n[0] and 0 <= idx[1] < n[1] and 0 <= idx[2] < n[2]:
+            face[idx] += amount * w[0, a] * w[1, b] * w[2, c]
+
+
+@ti.kernel
+def interpolate_faces(u: ti.template(), v: ti.template(), w: ti.template(),
+                      points: ti.template(), out: ti.template(), x0: ti.math.vec3, h: float,
+                      width: ti.template()):
+    """out[p] = (I[u], I[v], I[w])(X_p): all three face components in one pass over the points
+    (the same sums as three `interpolate_face` calls, one launch instead of three)."""
+    for p in points:
+        x = points[p]
+        out[p] = ti.Vector([_interpolate_one(u, 0, x, x0, h, width),
+                            _interpolate_one(v, 1, x, x0, h, width),
+                            _interpolate_one(w, 2, x, x0, h, width)])
+
+
+@ti.kernel
+def spread_faces(force: ti.template(), volume: ti.template(), points: ti.template(),
+                 u: ti.template(), v: ti.template(), w: ti.template(), x0: ti.math.vec3,
+                 h: float, scale: float, width: ti.template()):
+    """(u, v, w) += scale Σ_p force[p] volume[p] δ_h: the three `spread_face` calls in one."""
+    inv_h3 = 1.0 / (h * h * h)
+    for p in points:
+        x = points[p]
+        amount = scale * force[p] * volume[p] * inv_h3
+        _spread_one(u, 0, x, amount[0], x0, h, width)
+        _spread_one(v, 1, x, amount[1], x0, h, width)
+        _spread_one(w, 2, x, amount[2], x0, h, width)
+
+
 @ti.kernel
 def direct_forcing(target: ti.template(), current: ti.template(), gain: ti.template(),
                    force: ti.template(), total: ti.template(), inv_dt: float):

@@ -83,11 +83,12 @@ def fixed_sphere(re: float, d_over_h: float, upstream: float, downstream: float,
     centre), to sample the sub-cell positions a towed sphere passes through."""
     from tifish.body.sphere import sphere_cloud
     from tifish.flow.boundary import Boundary
-    from tifish.flow.ib import ImmersedBody
+    from tifish.flow.ib import RETRACTION, ImmersedBody
     grid, solver, h = _setup(re, d_over_h, (upstream + downstream, lateral, lateral),
                              (-upstream, -0.5 * lateral, -0.5 * lateral),
                              Boundary.channel(U, lateral="freeslip"))
-    pos, vol = sphere_cloud(0.5 * D, 0.75 * h, centre=(shift * h, 0.0, 0.0))
+    pos, vol = sphere_cloud(0.5 * D, 0.75 * h, centre=(shift * h, 0.0, 0.0),
+                            retraction=RETRACTION * h)
     body = ImmersedBody(pos, vol, iterations=iterations, kernel=kernel)
     solver.forcings.append(body)
     u, v, w = grid.velocity_numpy()
@@ -116,13 +117,13 @@ def towed_sphere(re: float, d_over_h: float, ahead: float, behind: float, latera
     one it leaves: the same distances as upstream/downstream of the fixed case."""
     from tifish.body.sphere import sphere_cloud
     from tifish.flow.boundary import Boundary
-    from tifish.flow.ib import ImmersedBody
+    from tifish.flow.ib import RETRACTION, ImmersedBody
     travel = U * t_end
     length = ahead + travel + behind
     grid, solver, h = _setup(re, d_over_h, (length, lateral, lateral),
                              (-(ahead + travel), -0.5 * lateral, -0.5 * lateral),
                              Boundary.closed_box(slip=True))
-    pos0, vol = sphere_cloud(0.5 * D, 0.75 * h)
+    pos0, vol = sphere_cloud(0.5 * D, 0.75 * h, retraction=RETRACTION * h)
     vel = np.tile([-U, 0.0, 0.0], (len(pos0), 1))
 
     def motion(t: float):

@@ -66,7 +66,7 @@ def simulate(preset: str = "quick") -> dict:
     from tifish.body.sphere import sphere_cloud
     from tifish.flow.boundary import Boundary
     from tifish.flow.grid import Grid
-    from tifish.flow.ib import ImmersedBody
+    from tifish.flow.ib import RETRACTION, ImmersedBody
     from tifish.flow.solver import FlowSolver
     from tifish.forces.offset import sphere_surface
     from tifish.forces.traction import SurfaceTraction
@@ -80,7 +80,7 @@ def simulate(preset: str = "quick") -> dict:
     nu = 0.5 * OMEGA * (DELTA * D) ** 2
     solver = FlowSolver(grid, RHO, RHO * nu, Boundary.closed_box(slip=True), tolerance=1e-3)
     U0 = STROKE * D * OMEGA
-    pos0, vol = sphere_cloud(0.5 * D, 0.75 * h)
+    pos0, vol = sphere_cloud(0.5 * D, 0.75 * h, retraction=RETRACTION * h)
 
     def centre(t: float) -> np.ndarray:
         return np.array([-STROKE * D * np.cos(OMEGA * t) + STROKE * D, 0.0, 0.0])

@@ -100,7 +100,7 @@ def simulate(preset: str = "quick") -> dict:
     import tifish
     from tifish.body.sphere import sphere_cloud
     from tifish.flow.grid import Grid
-    from tifish.flow.ib import ImmersedBody
+    from tifish.flow.ib import RETRACTION, ImmersedBody
     from tifish.flow.solver import FlowSolver
     from tifish.forces.offset import sphere_surface
     from tifish.forces.traction import surface_force
@@ -116,7 +116,7 @@ def simulate(preset: str = "quick") -> dict:
     grid = Grid((n, n, n), h)
     centre = np.full(3, 0.5 * L)
     solver = FlowSolver(grid, DENSITY, VISCOSITY, tolerance=1e-4)
-    pos, vol = sphere_cloud(a, 0.75 * h, centre)
+    pos, vol = sphere_cloud(a, 0.75 * h, centre, retraction=RETRACTION * h)
     body = ImmersedBody(pos, vol)
     solver.forcings += [body, MeanFlowHold(body, L ** 3)]
     grid.set_velocity(*_initial_velocity(grid, centre, a, U_target, L))
