@@ -179,7 +179,8 @@ def fixed_case(re: float, cd_reference: float, source: str, presets: dict,
     """The body of the `sphere-re20` / `sphere-re100` cases: run the preset, compare C_d.
 
     A preset with one ``d_over_h`` compares that grid's C_d; with a list (coarse to fine) it
-    runs the grid study and compares the Richardson extrapolation (`richardson`)."""
+    runs the grid study, compares the finest grid's C_d and reports the Richardson
+    extrapolation (`richardson`) beside it."""
     if preset not in presets:
         raise ValueError(f"preset must be one of {sorted(presets)}, not {preset!r}")
     cfg = dict(presets[preset])
@@ -195,12 +196,12 @@ def fixed_case(re: float, cd_reference: float, source: str, presets: dict,
                "box_over_d": st["box_over_d"], "cells": st["cells"], "points": st["points"],
                "steps": st["steps"], "run_s": sum(r["setup"]["wall_s"] for r in runs),
                "max_div": st["max_div"]}
+    cd = cds[-1]
     if len(res) > 1:
-        cd, order = richardson([1.0 / r for r in res], cds)
+        cd_0, order = richardson([1.0 / r for r in res], cds)
         metrics.update({"cd_by_d_over_h": {str(r): c for r, c in zip(res, cds)},
-                        "observed_order": order})
-    else:
-        cd = cds[0]
+                        "cd_extrapolated": cd_0, "observed_order": order,
+                        "extrapolated_relative_error": cd_0 / cd_reference - 1.0})
     metrics["cd"] = cd
     metrics["relative_error"] = cd / cd_reference - 1.0
     if wider:
@@ -210,9 +211,9 @@ def fixed_case(re: float, cd_reference: float, source: str, presets: dict,
         metrics["wider_lateral_over_d"] = float(wider)
     reference = {"cd": cd_reference, "source": source, "re": re, "tolerance": tol,
                  "t_end": cfg["t_end"], "average_over": cfg["average"],
-                 "blockage_correction": "none: box sized (side walls 8 D -> 12 D: -0.4 % "
-                                        "C_d at Re 20, D/h 8)",
-                 "cd_is": "Richardson extrapolation of the grid study" if len(res) > 1
-                          else "single grid"}
+                 "blockage_correction": "none: box sized (side walls 8 D -> 12 D apart, "
+                                        "D/h 8: -0.4 % C_d at Re 20, -0.6 % at Re 100)",
+                 "cd_is": "the finest grid's (cd_extrapolated: Richardson, first order "
+                          "with two grids)" if len(res) > 1 else "single grid"}
     return {"metrics": metrics, "reference": reference,
             "passed": bool(abs(cd / cd_reference - 1.0) <= tol)}
