@@ -61,3 +61,23 @@ def test_rotations_against_scipy():
     x = m.state(np.array([1e-3, 2e-3, 0]), ref[1], np.ones(6) / m.length, ref[2])
     pos, R, c = m.split(x, ref[2])
     assert np.allclose(R, ref[1]) and np.allclose(c, 1 / m.length)
+
+
+def test_world_jacobian_equals_finite_differences():
+    m = model()
+    rng = np.random.default_rng(4)
+    R_ref = Rotation.from_rotvec([0.3, -0.2, 1.1]).as_matrix()
+    for x in (np.r_[0.1, -0.2, 0.05, np.zeros(3), rng.normal(0, 4, m.n_control)],
+              np.r_[rng.normal(0, 0.3, 6), rng.normal(0, 4, m.n_control)]):
+        centre, lateral, dorsal, dc, dl, dd = m.world_jacobian(x, R_ref)
+        cb, lb, db = m.world_batch(x[None], R_ref)
+        assert np.allclose(centre, cb[0], atol=1e-15) and np.allclose(lateral, lb[0], atol=1e-15)
+        assert np.allclose(dorsal, db[0], atol=1e-15)
+        h = 1e-6
+        E = h * np.eye(x.size)
+        cp, lp, dp = m.world_batch(x + E, R_ref)
+        cm, lm, dm = m.world_batch(x - E, R_ref)
+        for an, fd, unit in ((dc, (cp - cm) / (2 * h), m.length), (dl, (lp - lm) / (2 * h), 1.0),
+                             (dd, ((dp - dm) / (2 * h)).T, 1.0)):
+            fd = np.moveaxis(fd, 0, -1) if fd.ndim == 3 else fd
+            assert np.max(np.abs(an - fd)) < 1e-7 * unit

@@ -25,9 +25,15 @@ def rendered(tmp_path_factory):
     return d, truth
 
 
-def test_track_recovers_rendered_swimmer(rendered):
+@pytest.fixture(scope="module")
+def tracked(rendered):
     d, truth = rendered
     summary = track_videos(d / "videos", d / "cams.json", d / "out.h5", age_dpf=3.0)
+    return d, truth, summary
+
+
+def test_track_recovers_rendered_swimmer(tracked):
+    d, truth, summary = tracked
     out = read_sequence(d / "out.h5")
     err = compare(truth, out)
     # An 8-frame clip: the first frame is found from scratch and its thin tail is the weakest
@@ -37,6 +43,28 @@ def test_track_recovers_rendered_swimmer(rendered):
     assert err["heading_err_deg"] < 2.0
     assert np.allclose(out.time, truth.time, atol=1e-12) and out.fps == 2000.0
     assert "top.avi" in out.source and summary["frames"] == 8
+
+
+def test_track_then_simulate_end_to_end(tracked):
+    """Issue 7: the tracked seq.h5 (a clip starting at t = 25 ms) runs through `tifish simulate`
+    at the ci preset; the results carry the tracked clip's times and its body kinematics."""
+    import subprocess
+    import sys
+
+    from tifish.io.results import read_results
+
+    d, truth, _ = tracked
+    res_path = d / "out.results.h5"
+    proc = subprocess.run([sys.executable, "-m", "tifish.cli", "simulate", str(d / "out.h5"),
+                           "-o", str(res_path), "--preset", "ci", "--arch", "cpu", "--quiet"],
+                          capture_output=True, text=True, timeout=900)
+    assert proc.returncode == 0, proc.stderr
+    res = read_results(res_path)
+    assert res["time"][0] == pytest.approx(truth.time[0], abs=1e-12)
+    assert res["time"][-1] <= truth.time[-1] + 1e-12 and len(res["time"]) >= 2
+    assert np.all(np.isfinite(res["beam/M"])) and np.abs(res["beam/M"]).max() > 0
+    # The fluid force on a swimming larva is tiny but not zero, and finite.
+    assert np.all(np.isfinite(res["fluid/total_force"]))
 
 
 def test_bad_inputs(rendered, tmp_path):

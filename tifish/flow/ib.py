@@ -107,8 +107,9 @@ class ImmersedBody:
     @classmethod
     def from_cloud(cls, cloud, volume: float, **kw) -> "ImmersedBody":
         """A body that follows a `tifish.body.cloud.BodyCloud` (``positions(t)``,
-        ``velocities(t)``); ``volume`` is the body volume (m³), shared equally by the points."""
-        pos = cloud.positions(0.0)
+        ``velocities(t)``); ``volume`` is the body volume (m³), shared equally by the points.
+        The initial positions are those at the sequence's first time (which need not be 0)."""
+        pos = cloud.positions(cloud.kin.t_start)
         return cls(pos, volume / len(pos),
                    motion=lambda t: (cloud.positions(t), cloud.velocities(t)), **kw)
 

@@ -157,6 +157,45 @@ class BodyModel:
         lateral = -np.sin(theta)[..., None] * ex + np.cos(theta)[..., None] * ey
         return centre, lateral, R[:, :, 2]
 
+    def world_jacobian(self, x: np.ndarray, R_ref: np.ndarray, step: float = 1e-5
+                       ) -> tuple[np.ndarray, ...]:
+        """`world_batch` of one state x (n_state,) with derivatives per unit of each state entry:
+        centreline (N,3) m, lateral normals (N,3), dorsal axis (3,), then d centreline
+        (N,3,n_state) m, d lateral (N,3,n_state), d dorsal (3,n_state). Exact in the position
+        and the curvature; the rotation's derivative by central differences of Rodrigues'
+        formula (step rad; smooth, error ~ step²)."""
+        L = self.length
+        n, nc, N = x.size, self.n_control, self.s.size
+        v = x[3:6]
+        E = step * np.eye(3)
+        Rb = R_ref @ rotvec_to_matrix_batch(np.vstack([v[None, :], v + E, v - E]))
+        R = Rb[0]
+        dR = np.moveaxis((Rb[1:4] - Rb[4:7]) / (2.0 * step), 0, -1)  # (3,3,3): [row, column, v_j]
+        c = x[6:] / L
+        theta = self.Theta @ c
+        tg = self.Theta_gauss @ c  # (N-1, 3)
+        cw, sw = np.cos(tg) * self.w_gauss, np.sin(tg) * self.w_gauss
+        r = np.zeros((N, 2))
+        r[1:, 0] = np.cumsum(cw.sum(axis=1))
+        r[1:, 1] = np.cumsum(sw.sum(axis=1))
+        dr = np.zeros((N, 2, nc))  # per unit of κℓ
+        dr[1:, 0] = np.cumsum(np.einsum("gq,gqj->gj", -sw, self.Theta_gauss), axis=0) / L
+        dr[1:, 1] = np.cumsum(np.einsum("gq,gqj->gj", cw, self.Theta_gauss), axis=0) / L
+        ex, ey, ez = R[:, 0], R[:, 1], R[:, 2]
+        sin, cos = np.sin(theta)[:, None], np.cos(theta)[:, None]
+        centre = x[:3] * L + r[:, :1] * ex + r[:, 1:] * ey
+        lateral = -sin * ex + cos * ey
+        d_centre = np.zeros((N, 3, n))
+        d_lateral = np.zeros((N, 3, n))
+        d_dorsal = np.zeros((3, n))
+        d_centre[:, :, :3] = L * np.eye(3)
+        d_centre[:, :, 3:6] = r[:, 0, None, None] * dR[None, :, 0] + r[:, 1, None, None] * dR[None, :, 1]
+        d_lateral[:, :, 3:6] = -sin[..., None] * dR[None, :, 0] + cos[..., None] * dR[None, :, 1]
+        d_dorsal[:, 3:6] = dR[:, 2]
+        d_centre[:, :, 6:] = dr[:, :1] * ex[None, :, None] + dr[:, 1:] * ey[None, :, None]
+        d_lateral[:, :, 6:] = (-cos * ex - sin * ey)[:, :, None] * (self.Theta / L)[:, None, :]
+        return centre, lateral, ez, d_centre, d_lateral, d_dorsal
+
     def world(self, position: np.ndarray, rotation: np.ndarray, control: np.ndarray
               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """World centreline (N,3) m, unit lateral normals (N,3) and the dorsal axis (3,)."""

@@ -2,11 +2,14 @@
 
 Steps: read the calibration and one video per camera (checked: every camera present, equal
 frame counts, frame size = calibration size); estimate each camera's background and contrast;
-find the larva in the first frame (triangulated blob centre, best straight axis, both head
-directions, full coarse-to-fine fit, lowest residual wins); then fit every following frame from
-a constant-velocity prediction (a frame whose residual jumps is refitted from the coarse
-stages); track runs of frames whose residual still stands out again backwards from the good
-frame after them, keeping the better fit; optionally smooth the state trajectories (Savitzky-Golay); write seq.h5.
+find the larva in the first frame (triangulated blob centre, best straight axes, both head
+directions, each screened at the coarsest stage, the best carried through the coarse-to-fine
+fit and restarted once from its result); then fit every following frame from a
+constant-velocity prediction (a frame whose residual jumps is refitted from coarser stages);
+track runs of frames whose residual still stands out again from the good frames next to them
+(backwards, forwards, backwards; a step whose starting states have not changed since it last
+ran is not repeated), keeping the better fit; optionally smooth the state trajectories
+(Savitzky-Golay); write seq.h5.
 """
 from __future__ import annotations
 
@@ -149,18 +152,28 @@ def track_videos(videos_dir: str | os.PathLike, cameras_path: str | os.PathLike,
         x, rms = fitter.fit(x_pred, R, views, st.stages)
         return model.split(x, R), rms, sum(v is not None for v in views), (x_pred, R)
 
+    # A step's result depends only on the frame and the two states it starts from, so each
+    # (frame, direction) remembers the versions of those states it was last tracked from: the
+    # repair passes below skip steps that could only repeat an earlier outcome.
+    version = np.zeros(T, int)
+    tracked_from: dict[tuple[int, int], tuple[int, int]] = {}
+
+    def sources(k, direction):
+        return tuple(int(version[j]) if 0 <= j < T else -1 for j in (k - direction, k - 2 * direction))
+
     history, rms_all, used = [], [], []
     for k in range(T):
         if k == 0:
             state, rms = _first_frame(fitter, [v[0] for v in videos], cov_fn, st, length * max(scale))
             n_used = len(cams)
         else:
+            tracked_from[k, 1] = sources(k, 1)
             state, rms, n_used, (x_pred, R) = step(k, history[-2:])
             typical = np.median(rms_all[-20:])
             if rms > st.refit_ratio * typical:
                 frames = [v[k] for v in videos]
-                views = fitter.make_views(frames, cov_fn, x_pred, R, st.first_stages, 3 * margin)
-                x2, rms2 = fitter.fit(x_pred, R, views, st.first_stages, st.first_max_nfev)
+                views = fitter.make_views(frames, cov_fn, x_pred, R, st.refit_stages, 3 * margin)
+                x2, rms2 = fitter.fit(x_pred, R, views, st.refit_stages, st.refit_max_nfev)
                 if rms2 < rms:
                     state, rms = model.split(x2, R), rms2
         history.append(state)
@@ -185,10 +198,13 @@ def track_videos(videos_dir: str | os.PathLike, cameras_path: str | os.PathLike,
             prev = [history[nxt], history[good]] if 0 <= nxt < T else [history[good]]
             j = k
             while 0 <= j < T and bad[j]:
-                state, rms, n_used, _ = step(j, prev)
-                if rms < rms_all[j]:
-                    history[j], rms_all[j], used[j] = state, rms, n_used
-                    repaired += 1
+                if tracked_from.get((j, direction)) != sources(j, direction):
+                    tracked_from[j, direction] = sources(j, direction)
+                    state, rms, n_used, _ = step(j, prev)
+                    if rms < rms_all[j]:
+                        history[j], rms_all[j], used[j] = state, rms, n_used
+                        version[j] += 1
+                        repaired += 1
                 prev = [prev[-1], history[j]]
                 bad[j] = False
                 j += direction
@@ -213,7 +229,14 @@ def track_videos(videos_dir: str | os.PathLike, cameras_path: str | os.PathLike,
 
 
 def _first_frame(fitter: Fitter, frames, cov_fn, st: FitSettings, body_px: float):
-    """Global search and full fit in the first frame -> ((position, R, control), rms)."""
+    """Global search and full fit in the first frame -> ((position, R, control), rms).
+
+    Every straight starting pose (`initial_candidates`) is fitted at the coarsest stage only
+    (st.screen_max_nfev iterations); those whose residual is within st.screen_keep of the
+    best go through the remaining stages, and the best of them is refitted from its own
+    result through st.restart_stages (fresh crops and sample-segment pairs around the body
+    it has found: the first coarse-to-fine pass starts from a straight body, and its last
+    stages can stall with the tail not yet in place)."""
     import cv2
 
     model = fitter.model
@@ -221,11 +244,28 @@ def _first_frame(fitter: Fitter, frames, cov_fn, st: FitSettings, body_px: float
     for ci, (cam, fr) in enumerate(zip(fitter.cameras, frames)):
         w, h = cam.image_size
         coarse.append(cv2.GaussianBlur(cov_fn(ci, fr, (0, 0, w, h)), (0, 0), 2.0))
+    first, rest = st.first_stages[:1], st.first_stages[1:]
+
+    def refit(state, stages, nfev, margin):
+        pos, R, c = state
+        x0 = model.state(pos, R, c, R)
+        views = fitter.make_views(frames, cov_fn, x0, R, stages, margin)
+        x, rms = fitter.fit(x0, R, views, stages, nfev, st.search_lm_rtol)
+        return model.split(x, R), rms
+
+    screened = [refit((pos, R, np.zeros(model.n_control)), first, st.screen_max_nfev, 0.6 * body_px)
+                for pos, R in initial_candidates(fitter, coarse)]
+    lowest = min(rms for _, rms in screened)
     best = None
-    for pos, R in initial_candidates(fitter, coarse):
-        x0 = np.concatenate([pos / model.length, np.zeros(3), np.zeros(model.n_control)])
-        views = fitter.make_views(frames, cov_fn, x0, R, st.first_stages, 0.6 * body_px)
-        x, rms = fitter.fit(x0, R, views, st.first_stages, st.first_max_nfev)
+    for state, rms in screened:
+        if rms > st.screen_keep * lowest:
+            continue
+        if rest:
+            state, rms = refit(state, rest, st.first_max_nfev, 0.3 * body_px)
         if best is None or rms < best[1]:
-            best = (model.split(x, R), rms)
+            best = (state, rms)
+    if st.restart_stages:
+        again = refit(best[0], st.restart_stages, st.first_max_nfev, 0.3 * body_px)
+        if again[1] < best[1]:
+            best = again
     return best

@@ -2,11 +2,13 @@
 
 Background. A larva is thin (under 0.5 mm) against a smooth, bright background, and in a short
 high-speed clip it may never uncover part of the tank, so a per-pixel temporal statistic alone
-leaves a ghost of the fish. We take the temporal median of up to 31 frames spread over the
-clip (the larva moves, so most of the ghost is gone and the noise averages down) and then a
-grey-level morphological closing with a structuring element wider than the body's projected
-width: a closing removes every dark feature narrower than the element and leaves smooth
-background unchanged, so the ghost is replaced by the surrounding background level.
+leaves a ghost of the fish. We take the temporal median of up to 15 frames spread over the
+clip (the larva moves, so most of the ghost is gone and the noise averages down; the blurs
+below average it further) and then a grey-level morphological closing with a square wider
+than the body's projected width: a closing removes every dark feature narrower than the
+element and leaves smooth background unchanged, so the ghost is replaced by the surrounding
+background level. (A square rather than a disc: OpenCV closes with a rectangle in time
+independent of its size, with a 200 px disc, a 1024² image's larva, in seconds.)
 
 Coverage. With the image formation ``I = B (1 − c · coverage)``, coverage = (1 − I/B) / c per
 pixel, where the contrast c is the darkness of fully covered pixels: a high percentile of
@@ -97,16 +99,16 @@ def read_camera_videos(videos_dir: str | os.PathLike, cameras: list[Camera],
 
 
 def estimate_background(frames: np.ndarray, feature_px: float) -> np.ndarray:
-    """Empty-tank image (H,W) float32 from frames (T,H,W): temporal median of ≤ 31 frames, then a
-    grey closing with a disc ``feature_px`` (px) across (wider than the larva), then a light blur
+    """Empty-tank image (H,W) float32 from frames (T,H,W): temporal median of ≤ 15 frames, then a
+    grey closing with a square ``feature_px`` (px) wide (wider than the larva), then a light blur
     to average the remaining noise."""
     T = frames.shape[0]
-    pick = np.unique(np.linspace(0, T - 1, min(T, 31)).round().astype(int))
+    pick = np.unique(np.linspace(0, T - 1, min(T, 15)).round().astype(int))
     med = np.median(frames[pick], axis=0).astype(np.float32)
     med = cv2.GaussianBlur(med, (0, 0), 1.0)
     k = int(np.ceil(feature_px)) | 1
-    disc = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))
-    closed = cv2.morphologyEx(med, cv2.MORPH_CLOSE, disc, borderType=cv2.BORDER_REPLICATE)
+    square = cv2.getStructuringElement(cv2.MORPH_RECT, (k, k))
+    closed = cv2.morphologyEx(med, cv2.MORPH_CLOSE, square, borderType=cv2.BORDER_REPLICATE)
     return cv2.GaussianBlur(closed, (0, 0), 2.0)
 
 
