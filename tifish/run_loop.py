@@ -34,7 +34,7 @@ class FlowRun:
     """
 
     def __init__(self, kin, cfg: Preset):
-        from tifish.body.cloud import BodyCloud
+        from tifish.body.cloud import BodyCloud, ib_inset
         from tifish.flow.boundary import Boundary
         from tifish.flow.grid import Grid
         from tifish.flow.ib import ImmersedBody
@@ -52,7 +52,8 @@ class FlowRun:
         grid = Grid(self.domain.shape, h, tuple(self.domain.origin))
         self.solver = FlowSolver(grid, cfg.density, cfg.viscosity, Boundary.closed_box(),
                                  tolerance=cfg.pressure_tolerance)
-        cloud = BodyCloud(kin, cfg.point_spacing * h)
+        spacing = cfg.point_spacing * h
+        cloud = BodyCloud(kin, spacing, inset=ib_inset(spacing, h))
         s_fine = np.linspace(0.0, length, 2001)
         volume = float(np.trapezoid(kin.morphology.area(s_fine), s_fine))
         self.body = ImmersedBody.from_cloud(cloud, volume)

@@ -12,9 +12,13 @@ Metrics (all dimensionless):
 - mesh_volume_rel_err: skin mesh volume against ∫A ds, max over the frames of a steady swimmer;
   watertight: whether the mesh is watertight (and consistently wound) at every frame;
 - cloud_spacing_rel_err: |mean nearest-neighbour distance − d| / d of `BodyCloud` at the
-  paper's d = 0.75 × 15.1 µm; cloud_empty_cells: cells of size d/0.75 (world grid, random
-  offset) with their centre inside the body and no point, summed over the checked frames;
-  the same two at d = 30 µm (``_30um``, information only: not part of ``passed``);
+  paper's d = 0.75 × 15.1 µm, the worst checked frame; cloud_empty_cells: cells of size d/0.75
+  (world grid, random offsets: 3 per frame at full, 2 at quick) with their centre inside the
+  body and no point, summed over the checked frames (13 at full, 1 at quick); information
+  only: cloud_covering, the largest distance / d from a random point of the body (2·10⁵ per
+  frame, 30 % of them on the skin) to the nearest cloud point (≤ 2/3 means every such cell
+  holds a point whatever its alignment), and cloud_points_per_volume, N d³ / body volume;
+  the same at d = 30 µm (``_30um``, information only: not part of ``passed``);
 - steady_lateral_drift: the steady swimmer's centre-of-mass lateral drift per tail beat / ℓ;
   steady_angular_momentum: max |L| about the centre of mass / (m ℓ² 2π f), from the splines.
 """
@@ -149,21 +153,51 @@ def empty_cells(cloud, t: float, cell: float, offset: np.ndarray) -> int:
     return int(np.sum(inside & ~occupied[key(g)]))
 
 
-def cloud_checks(kin, spacing, times, seed=0) -> tuple[float, int]:
-    """(max relative error of the mean nearest-neighbour spacing, total empty cells)."""
+def body_samples(kin, n: int, rng, skin_fraction: float = 0.3):
+    """n random body points (s, η, ζ), each (n,) in m: s with density ∝ the section area,
+    uniform over the section ellipse; the first ``skin_fraction``·n on the skin itself."""
+    m = kin.morphology
+    fine = np.linspace(0.0, kin.length, 4001)
+    cdf = np.cumsum(m.area(fine))
+    s = np.interp(rng.random(n), cdf / cdf[-1], fine)
+    r = np.sqrt(rng.random(n))
+    r[: int(skin_fraction * n)] = 1.0
+    phi = 2.0 * np.pi * rng.random(n)
+    return s, 0.5 * m.width_at(s) * r * np.cos(phi), 0.5 * m.height_at(s) * r * np.sin(phi)
+
+
+def covering_radius(cloud, t: float, n: int = 200_000, rng=None) -> float:
+    """Largest distance (m) from n random points of the body (`body_samples`) to the nearest
+    point of `cloud` at time t (s): a brute-force lower bound of the covering radius."""
+    from scipy.spatial import cKDTree
+
+    from tifish.body.cloud import world_positions
+
+    rng = np.random.default_rng(0) if rng is None else rng
+    q = world_positions(cloud.kin, t, *body_samples(cloud.kin, n, rng))
+    return float(cKDTree(cloud.positions(t)).query(q)[0].max())
+
+
+def cloud_checks(kin, spacing, times, seed=0, offsets=1) -> tuple[float, int, float, float]:
+    """(max relative error of the mean nearest-neighbour spacing, total empty cells over
+    ``offsets`` random grid offsets per time, max covering radius / spacing, N d³ / volume)."""
     from scipy.spatial import cKDTree
 
     from tifish.body.cloud import BodyCloud
 
     cl = BodyCloud(kin, spacing)
     rng = np.random.default_rng(seed)
-    err, empty = 0.0, 0
+    cell = spacing / 0.75
+    err, empty, cover = 0.0, 0, 0.0
     for t in times:
         P = cl.positions(float(t))
         nn = cKDTree(P).query(P, k=2)[0][:, 1]
         err = max(err, abs(float(nn.mean()) / spacing - 1.0))
-        empty += empty_cells(cl, float(t), spacing / 0.75, rng.random(3) * spacing)
-    return err, empty
+        for _ in range(offsets):
+            empty += empty_cells(cl, float(t), cell, rng.random(3) * cell)
+        cover = max(cover, covering_radius(cl, float(t), rng=rng) / spacing)
+    per_volume = len(cl) * spacing ** 3 / (kin.mass / kin.morphology.density)
+    return err, empty, cover, per_volume
 
 
 def steady_checks(cycles=3.0) -> tuple[float, float]:
@@ -201,10 +235,13 @@ def run(preset: str = "quick") -> dict:
     # The paper's spacing (0.75 × 15.1 µm); a coarse 30 µm cloud is reported for information.
     spacing = 0.75 * 15.1e-6
     ctimes = seq.time[::10] if full else seq.time[[45]]
-    m["cloud_spacing_rel_err"], m["cloud_empty_cells"] = cloud_checks(kin, spacing, ctimes)
+    offsets = 3 if full else 2
+    (m["cloud_spacing_rel_err"], m["cloud_empty_cells"], m["cloud_covering"],
+     m["cloud_points_per_volume"]) = cloud_checks(kin, spacing, ctimes, offsets=offsets)
     m["cloud_spacing"] = spacing
-    m["cloud_spacing_rel_err_30um"], m["cloud_empty_cells_30um"] = cloud_checks(
-        kin, 3.0e-5, seq.time[::10] if full else seq.time[[0, 97]])
+    (m["cloud_spacing_rel_err_30um"], m["cloud_empty_cells_30um"], m["cloud_covering_30um"],
+     m["cloud_points_per_volume_30um"]) = cloud_checks(
+        kin, 3.0e-5, seq.time[::10] if full else seq.time[[0, 97]], offsets=offsets)
     m["steady_lateral_drift"], m["steady_angular_momentum"] = steady_checks()
     ref = dict(REFERENCE)
     passed = (m["centreline_err"] <= ref["centreline_err"]

@@ -56,7 +56,7 @@ def run(preset: str = "quick") -> dict:
         raise ValueError(f"larva-uniform: preset must be one of {sorted(PRESETS)}")
     if runtime.current() is None:
         tifish.init()
-    from tifish.body.cloud import BodyCloud
+    from tifish.body.cloud import BodyCloud, ib_inset
     from tifish.body.kinematics import BodyKinematics
     from tifish.flow.boundary import Boundary
     from tifish.flow.grid import Grid
@@ -71,7 +71,7 @@ def run(preset: str = "quick") -> dict:
     kin = BodyKinematics(seq)
     length = kin.length
     h = length / c["cells_per_length"]
-    cloud = BodyCloud(kin, 0.75 * h)
+    cloud = BodyCloud(kin, 0.75 * h, inset=ib_inset(0.75 * h, h))
     # Box: the bounding box of the points over the run plus the margin on every side.
     samples = np.linspace(0.0, t_end, 41)
     pts = np.concatenate([cloud.positions(t) for t in samples])
