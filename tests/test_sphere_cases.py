@@ -1,6 +1,7 @@
 """Quick presets of the immersed-boundary sphere cases against their published references.
 
-Slow (minutes each on two cores): run with `pytest -m slow tests/test_sphere_cases.py`.
+Issue 4 asks for the quick cases in CI: about 1, 1 and 5 minutes on two cores (the moving
+sphere runs two boxes at D/h 12).
 """
 from __future__ import annotations
 
@@ -14,7 +15,6 @@ def _cpu():
     tifish.init(arch="cpu", precision="f64", quiet=True)
 
 
-@pytest.mark.slow
 def test_sphere_re20_quick():
     """C_d within 15 % of Schiller-Naumann's 2.61 at D/h = 8."""
     from tifish.validate import sphere_re20
@@ -23,7 +23,6 @@ def test_sphere_re20_quick():
     assert out["passed"]
 
 
-@pytest.mark.slow
 def test_sphere_re100_quick():
     """C_d within 15 % of Johnson & Patel's 1.087 at D/h = 8."""
     from tifish.validate import sphere_re100
@@ -32,7 +31,6 @@ def test_sphere_re100_quick():
     assert out["passed"]
 
 
-@pytest.mark.slow
 def test_moving_sphere_quick():
     """Towed and fixed sphere drag agree within 2 % (Galilean invariance)."""
     from tifish.validate import moving_sphere

@@ -17,9 +17,12 @@ import numpy as np
 from tifish.validate import _sphere
 
 PRESETS = {
-    "quick": {"re": 20.0, "d_over_h": 12, "ahead": 3.0, "behind": 7.0, "lateral": 6.0,
+    # The sphere ends 6 D from the wall it moves towards, the fixed one has its inflow 6 D
+    # upstream: with 3 D (the first version) the two boundaries differ enough to part the drags
+    # by -1.5 % (Re 20, D/h 12), with 6 D by -0.15 %.
+    "quick": {"re": 20.0, "d_over_h": 12, "ahead": 6.0, "behind": 7.0, "lateral": 6.0,
               "t_end": 5.0, "average": 2.0},
-    "full": {"re": 100.0, "d_over_h": 12, "ahead": 3.0, "behind": 7.0, "lateral": 8.0,
+    "full": {"re": 100.0, "d_over_h": 12, "ahead": 6.0, "behind": 7.0, "lateral": 8.0,
              "t_end": 8.0, "average": 3.0},
 }
 TOLERANCE = 0.02
