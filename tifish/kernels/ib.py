@@ -97,19 +97,8 @@ def interpolate_face(face: ti.template(), points: ti.template(), out: ti.templat
     face: scalar field of one face component; points: (P,) vec3 field, m;
     out: (P,) vec3 field, its component ``comp`` is overwritten (m/s for a velocity).
     """
-    off = ti.Vector([0.5, 0.5, 0.5])
-    off[comp] = 0.0
-    n = ti.Vector([face.shape[0], face.shape[1], face.shape[2]])
     for p in points:
-        s = (points[p] - x0) / h - off
-        lo = _lowest(s, width)
-        w = _weights(s, lo, width)
-        acc = 0.0
-        for a, b, c in ti.ndrange(width, width, width):
-            idx = lo + ti.Vector([a, b, c])
-            if 0 <= idx[0] < n[0] and 0 <= idx[1] < n[1] and 0 <= idx[2] < n[2]:
-                acc += w[0, a] * w[1, b] * w[2, c] * face[idx]
-        out[p][comp] = acc
+        out[p][comp] = _interpolate_one(face, comp, points[p], x0, h, width)
 
 
 @ti.kernel
@@ -122,19 +111,10 @@ def spread_face(force: ti.template(), volume: ti.template(), points: ti.template
     face: the face component field, incremented in place (atomic adds: points overlap);
     scale: a factor such as the time step, so the spread term lands directly on a velocity.
     """
-    off = ti.Vector([0.5, 0.5, 0.5])
-    off[comp] = 0.0
-    n = ti.Vector([face.shape[0], face.shape[1], face.shape[2]])
     inv_h3 = 1.0 / (h * h * h)
     for p in points:
-        s = (points[p] - x0) / h - off
-        lo = _lowest(s, width)
-        w = _weights(s, lo, width)
-        amount = scale * force[p][comp] * volume[p] * inv_h3
-        for a, b, c in ti.ndrange(width, width, width):
-            idx = lo + ti.Vector([a, b, c])
-            if 0 <= idx[0] < n[0] and 0 <= idx[1] < n[1] and 0 <= idx[2] < n[2]:
-                face[idx] += amount * w[0, a] * w[1, b] * w[2, c]
+        _spread_one(face, comp, points[p], scale * force[p][comp] * volume[p] * inv_h3, x0, h,
+                    width)
 
 
 @ti.func
