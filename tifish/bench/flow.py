@@ -4,12 +4,13 @@ Case: a sphere in a box. A closed box (no-slip walls, fluid of water) of n³ cel
 Gaussian swirl (a vortex blob, made divergence free) and a fixed sphere of diameter a quarter
 of the box at its centre, held by the immersed boundary (volume-filling points at 0.75 h, two
 direct-forcing passes, as in the validation cases). Per size and precision: median wall time of
-single steps after warm-up, with a Taichi sync around each. Also: the multigrid factor, a
+single steps after warm-up, with a Taichi sync around each; the pressure is solved to the
+validation cases' tolerance (``TOLERANCE``). Also: the multigrid factor, a
 memory-bandwidth figure (a large array copy by a Taichi kernel in the same run) and the bytes
 the fluid step moves per cell, so the fraction of the bandwidth limit shows; and, when PhiFlow
 (`import phi`, extra ``[peers]``) is installed, the same 32³ sphere-in-a-box step in PhiFlow
 (semi-Lagrangian advection, explicit diffusion, CG pressure solve with the sphere as an
-obstacle, relative tolerance 1e-5, NumPy backend): ``phiflow_ratio`` = its seconds per step
+obstacle, the same relative tolerance, NumPy backend): ``phiflow_ratio`` = its seconds per step
 over tifish's (float32).
 """
 
@@ -26,6 +27,9 @@ SWIRL = 0.05             # m/s, peak swirl speed
 BOX = 0.01               # m, box edge
 CFL = 0.3
 SPHERE_DIAMETER = 0.25 * BOX
+# The pressure solve's tolerance in the sphere validation cases and the simulate presets
+# (rms(h ∇·u) ≤ TOLERANCE rms|u|, `FlowSolver`); PhiFlow's CG gets the same relative tolerance.
+TOLERANCE = 1e-3
 PHIFLOW_STEPS = 3
 
 # Arrays streamed once per step (each a cell-sized field; stencil neighbours assumed cached):
@@ -45,7 +49,7 @@ def _swirl_solver(n: int, sphere: bool = False):
 
     h = BOX / n
     grid = Grid((n, n, n), h)
-    solver = FlowSolver(grid, DENSITY, VISCOSITY, Boundary.closed_box())
+    solver = FlowSolver(grid, DENSITY, VISCOSITY, Boundary.closed_box(), tolerance=TOLERANCE)
     c = 0.5 * BOX
     sigma2 = (0.15 * BOX) ** 2
 
@@ -142,7 +146,7 @@ def _phiflow_step_time() -> float | None:
     nu = VISCOSITY / DENSITY
 
     def project(v, p):
-        solve = pf.Solve("CG", 1e-5, 1e-9, max_iterations=5000, x0=p)
+        solve = pf.Solve("CG", TOLERANCE, 1e-12, max_iterations=5000, x0=p)
         return pf.fluid.make_incompressible(v, (obstacle,), solve)
 
     def step(v, p):

@@ -182,7 +182,8 @@ class ImmersedBody:
             self._make_fields(g.dtype)
         t_new = solver.time + dt
         pos, vel = self.state(t_new)
-        self._upload(pos, vel)
+        if self.motion is not None or not self._gains_done:
+            self._upload(pos, vel)    # a fixed body's points stay on the device
         x0 = ti.math.vec3(*[float(c) for c in g.origin])
         faces = (g.u, g.v, g.w)
         if self.motion is not None or not self._gains_done:
