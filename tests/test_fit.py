@@ -9,7 +9,8 @@ from tifish.body.kinematics import BodyKinematics
 from tifish.body.larva import default_larva
 from tifish.io.sequence import Sequence
 from tifish.track.cameras import three_camera_setup
-from tifish.track.fit import Fitter, FitSettings, View, levenberg_marquardt, sample
+from tifish.track.fit import Fitter, FitSettings, View, sample
+from tifish.track.lm import levenberg_marquardt
 from tifish.track.model import BodyModel
 from tifish.track.render import _skin_triangles, RenderSettings, coverage_image
 

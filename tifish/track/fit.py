@@ -35,8 +35,9 @@ import cv2
 import numpy as np
 from scipy.special import ndtr
 
-from tifish.track.cameras import Camera, triangulate
-from tifish.track.model import BodyModel, rotvec_to_matrix
+from tifish.track.cameras import Camera
+from tifish.track.lm import levenberg_marquardt
+from tifish.track.model import BodyModel
 
 
 @dataclass
@@ -95,7 +96,6 @@ class FitSettings:
 
 
 _ACROSS = np.linspace(-1.0, 1.0, 7)
-CURVATURE_EXTRAPOLATION = 1.0
 _ALONG = np.array([-2.0, -1.0, 0.0, 1.0, 2.0])
 
 
@@ -709,171 +709,3 @@ class Fitter:
             imgs = [cov if eb <= 0 else cv2.GaussianBlur(cov, (0, 0), eb) for eb in extra_blur]
             views.append(View(cam=cam, images=imgs, origin=lo.astype(float)))
         return views
-
-
-def levenberg_marquardt(residuals_batch, x0: np.ndarray, max_iter: int, f_scale: float,
-                        step: float = 1e-4, refresh: int = 1, rtol: float = 1e-4,
-                        max_step: float = 0.5, jacobian=None
-                        ) -> tuple[np.ndarray, np.ndarray]:
-    """Robust Levenberg-Marquardt: minimise Σ ρ(r_i) with the soft-L1 loss
-    ρ = 2 f² (√(1 + (r/f)²) − 1), by iteratively reweighted Gauss-Newton steps on the small
-    normal equations (n × n). residuals_batch maps states (B, n) to residuals (B, R).
-    jacobian: x -> (residuals (R,), Jacobian (R, n)), evaluated at every trial point (an
-    analytic Jacobian costs little more than the residuals, and most trials are accepted),
-    except the last, where only the residuals are needed. Without it the Jacobian comes from
-    forward differences, one batched call at x and x + step·e_j, recomputed every ``refresh``
-    accepted steps and updated by Broyden's rank-one formula in between (one residual
-    evaluation per step instead of n + 1). rtol: stop when an accepted step lowers the cost
-    by less than this fraction.
-    Returns (x, residuals at x). (A hand-written loop: scipy's least_squares takes an
-    SVD of the tall Jacobian every iteration, which costs more than everything else here.)"""
-    x = np.array(x0, dtype=float)
-    n = x.size
-    eye = np.eye(n)
-
-    def cost(r):
-        return float(np.sum(2.0 * f_scale ** 2 * (np.sqrt(1.0 + (r / f_scale) ** 2) - 1.0)))
-
-    def linearise(x):
-        if jacobian is not None:
-            return jacobian(x)
-        R = residuals_batch(np.vstack([x[None, :], x[None, :] + step * eye]))
-        return R[0], ((R[1:] - R[0]) / step).T
-
-    r, J = linearise(x)
-    c = cost(r)
-    lam = 1e-3
-    accepted = 0
-    for it in range(max_iter):
-        w = 1.0 / np.sqrt(1.0 + (r / f_scale) ** 2)
-        A = J.T @ (w[:, None] * J)
-        g = J.T @ (w * r)
-        try:
-            dx = np.linalg.solve(A + lam * (np.diag(np.diag(A)) + 1e-9 * eye), -g)
-        except np.linalg.LinAlgError:
-            break
-        # A step is at most max_step in every (dimensionless) entry: far larger than any real
-        # frame-to-frame change, it only stops a degenerate system from flinging x away.
-        big = np.max(np.abs(dx))
-        if not np.isfinite(big):
-            break
-        if big > max_step:
-            dx *= max_step / big
-        x_new = x + dx
-        with_J = jacobian is not None and it < max_iter - 1 and (accepted + 1) % refresh == 0
-        if with_J:
-            r_new, J_new = jacobian(x_new)
-        else:
-            r_new = residuals_batch(x_new[None, :])[0]
-        c_new = cost(r_new)
-        if np.isfinite(c_new) and c_new < c:
-            gain = c - c_new
-            x, c = x_new, c_new
-            lam = max(lam / 3.0, 1e-7)
-            accepted += 1
-            if np.max(np.abs(dx)) < 1e-6 or gain < rtol * c or it == max_iter - 1:
-                r = r_new
-                break
-            if with_J:
-                r, J = r_new, J_new
-            elif jacobian is None and accepted % refresh == 0:
-                r, J = linearise(x)
-            else:
-                J = J + np.outer(r_new - r - J @ dx, dx) / float(dx @ dx)
-                r = r_new
-        else:
-            lam *= 4.0
-            if lam > 1e6:
-                break
-    return x, r
-
-
-# ---------------------------------------------------------------------- first-frame search
-
-def fibonacci_directions(n: int) -> np.ndarray:
-    """n near-uniform unit vectors (n,3) on the sphere."""
-    k = np.arange(n) + 0.5
-    z = 1.0 - 2.0 * k / n
-    phi = np.pi * (1.0 + 5 ** 0.5) * k
-    rho = np.sqrt(1.0 - z * z)
-    return np.column_stack([rho * np.cos(phi), rho * np.sin(phi), z])
-
-
-def frame_from_heading(d: np.ndarray, up=(0.0, 0.0, 1.0)) -> np.ndarray:
-    """Head->world rotation (3,3) whose x axis is d and whose z axis is as close to ``up`` as
-    possible (a larva upright in the water)."""
-    x = d / np.linalg.norm(d)
-    z = np.asarray(up, dtype=float) - np.dot(up, x) * x
-    z /= np.linalg.norm(z)
-    return np.column_stack([x, np.cross(z, x), z])
-
-
-def initial_candidates(fitter: Fitter, coarse: list[np.ndarray | None], n_dir: int = 600,
-                       keep: int = 3) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Straight-body starting poses for the first frame: (head position (3,), rotation (3,3)).
-
-    coarse: per camera, the full-image coverage blurred by a few px (None: camera unused). The
-    larva's centre is triangulated from the blob centroids; its axis is the direction (of
-    n_dir on the sphere, away from vertical) whose straight centreline collects the most
-    coverage in all cameras. Both head/tail orientations of the ``keep`` best axes are returned.
-    """
-    cams = fitter.cameras
-    L = fitter.model.length
-    cents = []
-    for cov in coarse:
-        if cov is None:
-            cents.append(None)
-            continue
-        mask = (cov > 0.3).astype(np.uint8)
-        n, lab, stats, cent = cv2.connectedComponentsWithStats(mask)
-        if n < 2:
-            cents.append(None)
-            continue
-        big = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
-        cents.append(cent[big])
-    if sum(c is not None for c in cents) < 2:
-        raise ValueError("the larva is visible in fewer than two cameras in the first frame")
-    X0 = triangulate(cams, cents)
-    dirs = fibonacci_directions(n_dir)
-    dirs = dirs[np.abs(dirs[:, 2]) < 0.9]
-    t = (fitter.model.s / L - 0.5) * L
-    pts = X0[None, None, :] + t[None, :, None] * dirs[:, None, :]  # (D, N, 3)
-    score = np.zeros(len(dirs))
-    for cam, cov in zip(cams, coarse):
-        if cov is None:
-            continue
-        q = cam.project(pts.reshape(-1, 3)).reshape(len(dirs), -1, 2)
-        val, inside = sample(cov, q)
-        score += np.mean(val * inside, axis=1)
-    out = []
-    order = np.argsort(-score)
-    chosen: list[np.ndarray] = []
-    for j in order:
-        d = dirs[j]
-        if any(abs(d @ c) > 0.9 for c in chosen):
-            continue
-        chosen.append(d)
-        for sgn in (1.0, -1.0):
-            dd = sgn * d
-            out.append((X0 - 0.5 * L * dd, frame_from_heading(dd)))
-        if len(chosen) == keep:
-            break
-    return out
-
-
-def predict(history: list[tuple[np.ndarray, np.ndarray, np.ndarray]]
-            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Prediction (position, rotation, control) from the last two frames: constant velocity for
-    the pose, half the last change for the curvature (an error in one frame then does not
-    throw the next one off by twice as much)."""
-    p1, R1, c1 = history[-1]
-    if len(history) < 2:
-        return p1.copy(), R1.copy(), c1.copy()
-    p0, R0, c0 = history[-2]
-    # Re-orthonormalise (polar factor): repeated products would otherwise amplify rounding.
-    u, _, vt = np.linalg.svd(R1 @ (R0.T @ R1))
-    return 2 * p1 - p0, u @ vt, c1 + CURVATURE_EXTRAPOLATION * (c1 - c0)
-
-
-__all__ = ["FitSettings", "Fitter", "View", "initial_candidates", "predict", "sample",
-           "fibonacci_directions", "frame_from_heading", "rotvec_to_matrix"]

@@ -24,7 +24,8 @@ from tifish.body.larva import default_larva
 from tifish.body.morphology import Morphology
 from tifish.errors import InputError
 from tifish.track.cameras import read_cameras, triangulate
-from tifish.track.fit import Fitter, FitSettings, initial_candidates, predict
+from tifish.track.fit import Fitter, FitSettings
+from tifish.track.start import initial_candidates, predict
 from tifish.track.model import BodyModel, matrix_to_quat
 from tifish.track.render import MANIFEST
 from tifish.track.segment import coverage, estimate_background, estimate_contrast, read_camera_videos
