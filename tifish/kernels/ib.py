@@ -118,13 +118,20 @@ def spread_face(force: ti.template(), volume: ti.template(), points: ti.template
 
 
 @ti.func
-def _interpolate_one(face: ti.template(), comp: ti.template(), x, x0, h, width: ti.template()):
+def _support(comp: ti.template(), x, x0, h, width: ti.template()):
+    """First grid index (3,) and the 1D weights (3, width) of face component ``comp`` around
+    the point x (m)."""
     off = ti.Vector([0.5, 0.5, 0.5])
     off[comp] = 0.0
-    n = ti.Vector([face.shape[0], face.shape[1], face.shape[2]])
     s = (x - x0) / h - off
     lo = _lowest(s, width)
-    w = _weights(s, lo, width)
+    return lo, _weights(s, lo, width)
+
+
+@ti.func
+def _interpolate_one(face: ti.template(), comp: ti.template(), x, x0, h, width: ti.template()):
+    n = ti.Vector([face.shape[0], face.shape[1], face.shape[2]])
+    lo, w = _support(comp, x, x0, h, width)
     acc = 0.0
     for a, b, c in ti.ndrange(width, width, width):
         idx = lo + ti.Vector([a, b, c])
@@ -136,12 +143,8 @@ def _interpolate_one(face: ti.template(), comp: ti.template(), x, x0, h, width: 
 @ti.func
 def _spread_one(face: ti.template(), comp: ti.template(), x, amount, x0, h,
                 width: ti.template()):
-    off = ti.Vector([0.5, 0.5, 0.5])
-    off[comp] = 0.0
     n = ti.Vector([face.shape[0], face.shape[1], face.shape[2]])
-    s = (x - x0) / h - off
-    lo = _lowest(s, width)
-    w = _weights(s, lo, width)
+    lo, w = _support(comp, x, x0, h, width)
     for a, b, c in ti.ndrange(width, width, width):
         idx = lo + ti.Vector([a, b, c])
         if 0 <= idx[0] < n[0] and 0 <= idx[1] < n[1] and 0 <= idx[2] < n[2]:
