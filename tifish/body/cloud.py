@@ -259,14 +259,16 @@ class BodyCloud:
 
     # ------------------------------------------------------------------ construction
     def _retract(self, inset: float) -> None:
-        """Squeeze the cloud into the body shrunk by ``inset`` (m): in every section the
-        semi-axes a, b become max(a − inset, 0), max(b − inset, 0) (η, ζ scaled by the ratios;
-        not exactly the inner parallel curve: between the axes of a flat section it passes up to
-        about 25 % closer than ``inset`` to the skin,
-        so a section thinner than 2·inset collapses onto its midplane or axis, a sheet or line
-        of points that still blocks the flow), and the snout moves back by ``inset`` (s mapped
-        affinely from [0, ℓ] onto [inset, ℓ]). Why: the forcing of a volume-filled cloud
-        reaches past its outermost points (see `tifish.flow.ib.RETRACTION`)."""
+        """Squeeze the cloud into the body shrunk by ``inset`` (m).
+
+        The snout moves back by ``inset`` (s mapped affinely from [0, ℓ] onto [inset, ℓ]), and
+        the section at s maps onto the section at its new station with semi-axes
+        max(a − inset, 0), max(b − inset, 0) (η, ζ scaled by the ratios). A section thinner
+        than 2·inset collapses onto its midplane or axis: a sheet or line of points that still
+        blocks the flow. The shrunk ellipse is not exactly the inner parallel curve: between
+        the axes of a flat section it passes up to about 25 % closer than ``inset`` to the skin.
+        Why: the forcing of a volume-filled cloud reaches past its outermost points (see
+        `tifish.flow.ib.RETRACTION`)."""
         morph, ell = self.kin.morphology, self.kin.length
         a = 0.5 * morph.width_at(self.station)
         b = 0.5 * morph.height_at(self.station)
