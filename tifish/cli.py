@@ -172,7 +172,8 @@ def dynamics(sequence: str, forces: str, output: str, method: str) -> None:
 @click.option("--precision", type=click.Choice(["f32", "f64"]), default=None,
               help="Default: f64 on the CPU, f32 on a GPU.")
 @click.option("--config", "config_path", type=click.Path(), default=None, help="TOML overriding preset fields.")
-@click.option("--resume", is_flag=True, help="Continue from the checkpoint beside the output.")
+@click.option("--resume", is_flag=True,
+              help="Continue from the checkpoint beside the output (none: start from the beginning).")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
 @click.option("--rerun", "rerun_mode", type=click.Choice(["spawn", "save", "connect", "serve"]), default=None,
               help="Live or saved rerun view.")
@@ -190,13 +191,18 @@ def simulate(sequence, output, preset, arch, precision, config_path, resume, qui
     overrides = {"precision": precision} if precision else None
     try:
         out = run(sequence, output, preset=preset, arch=arch, config_path=config_path, resume=resume,
-                  quiet=quiet, rerun=rerun, overrides=overrides, show_points=show_points)
+                  quiet=quiet, rerun=rerun, overrides=overrides, show_points=show_points,
+                  notice=lambda line: click.echo(f"tifish: {line}", err=True))
     except KeyboardInterrupt:
         click.echo("tifish: interrupted; checkpoint written, continue with --resume", err=True)
         sys.exit(130)
     except FlowDiverged as err:
         click.echo(f"tifish: simulate {sequence}: {err}", err=True)
         sys.exit(1)
+    if out["status"] == "already done":
+        click.echo(f"{out['output']} already holds the results of this run (same sequence and "
+                   "configuration); nothing to do")
+        return
     click.echo(f"wrote {out['output']}: {out['frames']} frames, {out['steps']} steps, "
                f"{out['cells']} cells, {out['wall_s']:.1f} s on {out['arch']}")
 

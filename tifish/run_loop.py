@@ -25,6 +25,11 @@ DIVERGENCE_SPEED_FACTOR = 100.0
 FRAME_KEYS = ("force", "pressure_force", "viscous_force", "total_force", "total_torque",
               "ib_force", "ib_torque", "max_divergence", "slip")
 
+#: Entries of a capture besides the solver's (tagged ``"<tag>:solver...."``), always present.
+RUN_ENTRIES = tuple(f"frames/{k}" for k in FRAME_KEYS) + (
+    "body/momentum_prev", "body/force", "body/torque")
+META_ENTRIES = ("time", "steps", "next_output", "wall_s", "slip")
+
 
 class FlowRun:
     """One simulation of the body of ``kin`` (a BodyKinematics) with the preset ``cfg``.
@@ -122,32 +127,51 @@ class FlowRun:
 
     # --- checkpoints ---------------------------------------------------------------------
     def capture(self) -> tuple[dict[str, np.ndarray], dict]:
+        """The exact state of the run: every entry of the solver (`tifish.snapshot`: fields,
+        AB2 history, pressure, previous step, counters), the body forcing's state, the frames
+        sampled so far and the loop's counters. The entries are the same before and after any
+        number of steps (`RUN_ENTRIES`, `META_ENTRIES`): what is None before the first step
+        is saved as such (the body's previous momentum as an empty (0, 3) array).
+
+        Nothing random is drawn during a run (the point cloud's offsets are fixed by the
+        kinematics), so there is no generator state to keep.
+        """
         from tifish.snapshot import capture
 
         arrays = capture({"solver": self.solver})
         for key, values in self.frames.items():
             arrays[f"frames/{key}"] = np.asarray(values, float)
         prev = self.body._momentum_prev
-        if prev is not None:
-            arrays["body/momentum_prev/0"] = np.asarray(prev[0])
-            arrays["body/momentum_prev/1"] = np.asarray(prev[1])
+        arrays["body/momentum_prev"] = (np.zeros((0, 3)) if prev is None
+                                        else np.stack([np.asarray(prev[0]), np.asarray(prev[1])]))
         for name in ("force", "torque"):
-            arrays[f"body/{name}"] = np.asarray(getattr(self.body, name))
+            arrays[f"body/{name}"] = np.asarray(getattr(self.body, name), float)
         meta = {"time": self.time, "steps": self.steps, "next_output": self.next_output,
                 "wall_s": self.wall_s, "slip": self.body.slip}
         return arrays, meta
 
     def restore(self, arrays: dict[str, np.ndarray], meta: dict) -> None:
-        from tifish.snapshot import restore
+        """Put a `capture` back into a run built from the same kinematics and preset.
 
-        restore({"solver": self.solver}, {k: v for k, v in arrays.items() if ":" in k})
+        Raises `tifish.snapshot.SnapshotMismatch`, before changing anything, if the capture
+        does not fit this run (taken of a run built another way).
+        """
+        from tifish.snapshot import SnapshotMismatch, restore
+
+        _check_run_entries(arrays, meta)
         n = int(meta["next_output"])
+        if not 0 <= n <= len(self.output_times):
+            raise SnapshotMismatch(f"snapshot is at output {n} of a run with {len(self.output_times)}")
         for key in FRAME_KEYS:
-            values = arrays.get(f"frames/{key}", np.zeros((0,)))
-            self.frames[key] = [np.array(v) if np.ndim(v) else float(v) for v in values[:n]]
-        if "body/momentum_prev/0" in arrays:
-            self.body._momentum_prev = (arrays["body/momentum_prev/0"].copy(),
-                                        arrays["body/momentum_prev/1"].copy())
+            if len(arrays[f"frames/{key}"]) != n:
+                raise SnapshotMismatch(f"snapshot holds {len(arrays[f'frames/{key}'])} frames of "
+                                       f"{key}, not the {n} outputs it has passed")
+        restore({"solver": self.solver}, {k: v for k, v in arrays.items() if ":" in k})
+        for key in FRAME_KEYS:
+            self.frames[key] = [np.array(v) if np.ndim(v) else float(v)
+                                for v in arrays[f"frames/{key}"]]
+        prev = arrays["body/momentum_prev"]
+        self.body._momentum_prev = None if len(prev) == 0 else (prev[0].copy(), prev[1].copy())
         self.body.force = arrays["body/force"].copy()
         self.body.torque = arrays["body/torque"].copy()
         self.body.slip = float(meta["slip"])
@@ -213,3 +237,12 @@ class FlowRun:
         vc = 0.5 * (v[:, 1:, k] + v[:, :-1, k])
         wz = np.gradient(vc, h, axis=0) - np.gradient(uc, h, axis=1)
         return np.abs(wz).T
+
+
+def _check_run_entries(arrays: dict, meta: dict) -> None:
+    from tifish.snapshot import SnapshotMismatch, check_names
+
+    check_names(RUN_ENTRIES, [k for k in arrays if ":" not in k])
+    check_names(META_ENTRIES, [k for k in META_ENTRIES if k in meta])
+    if arrays["body/momentum_prev"].shape not in ((0, 3), (2, 3)):
+        raise SnapshotMismatch(f"body/momentum_prev has shape {arrays['body/momentum_prev'].shape}")

@@ -8,8 +8,10 @@
 
 Everything a user can get wrong (the sequence, the preset, the configuration, the output
 folder) is checked before any work starts. Long runs show progress, write a checkpoint every
-`checkpoint_every` wall seconds and on Ctrl-C, and `resume=True` continues from it to the same
-answer.
+`checkpoint_every` wall seconds (once a step has been taken) and on Ctrl-C, and `resume=True`
+continues from it to the same answer. Resuming with no checkpoint starts from the beginning
+(with a notice), or does nothing if the output already holds this run's results; a checkpoint
+of another sequence, configuration or version is refused in one line.
 """
 from __future__ import annotations
 
@@ -21,12 +23,19 @@ import threading
 import time as _time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
+from tifish import __version__
 from tifish.config import Preset, load_preset
 from tifish.errors import InputError
 from tifish.io.digest import file_sha256
+
+
+#: Layout of a checkpoint's entries (`tifish.snapshot`, `FlowRun.capture`); 1 had no entry for
+#: what is None before the first step. A checkpoint of another format is refused.
+CHECKPOINT_FORMAT = 2
 
 
 @dataclass
@@ -64,9 +73,14 @@ def motion_domain(kin, h: float, margin: float, t_end: float | None = None) -> D
     return Domain(origin=origin, shape=shape, h=h)
 
 
+#: Preset fields that do not change the numbers: a run resumed with another value is the same run.
+KEY_EXCLUDED = ("checkpoint_every",)
+
+
 def run_key(sequence_hash: str, preset: Preset) -> str:
     """Identity of a run: the sequence's content and the resolved configuration."""
-    blob = json.dumps({"sequence": sequence_hash, "config": preset.to_dict()}, sort_keys=True)
+    config = {k: v for k, v in preset.to_dict().items() if k not in KEY_EXCLUDED}
+    blob = json.dumps({"sequence": sequence_hash, "config": config}, sort_keys=True)
     return hashlib.sha256(blob.encode()).hexdigest()
 
 
@@ -109,35 +123,50 @@ def prepare(sequence_path: str | os.PathLike, output_path: str | os.PathLike | N
 def simulate(sequence_path: str | os.PathLike, output_path: str | os.PathLike | None = None,
              preset: str = "ci", arch: str = "auto", config_path: str | os.PathLike | None = None,
              resume: bool = False, quiet: bool = False, rerun: tuple[str, str | None] | None = None,
-             overrides: dict | None = None, show_points: bool = False) -> dict:
+             overrides: dict | None = None, show_points: bool = False,
+             notice: Callable[[str], None] | None = None) -> dict:
     """Run the whole pipeline on one sequence and write results.h5.
 
     sequence_path: seq.h5. output_path: results.h5 (default: beside the sequence,
     ``<name>.results.h5``). preset: ci | coarse | medium | paper (tifish.config). arch: auto |
     cpu | gpu. config_path: TOML overriding preset fields. resume: continue from the
-    checkpoint beside the output. quiet: no progress bar. rerun: (mode, target) with mode
+    checkpoint beside the output (none: start from the beginning, unless the output already
+    holds this run's results). quiet: no progress bar. rerun: (mode, target) with mode
     spawn | save | connect | serve. overrides: preset fields set from Python.
-    Returns a summary dict (output, frames, steps, wall_s, cells, arch, key).
+    notice: called with a one-line message the user should see (e.g. resuming without a
+    checkpoint), whatever ``quiet``.
+    Returns a summary dict (output, frames, steps, wall_s, cells, arch, key, and status:
+    "ran", "resumed" or "already done").
     """
+    from tifish.io.checkpoint import checkpoint_path, save_checkpoint
     from tifish.runtime import init
 
     seq, cfg, out = prepare(sequence_path, output_path, preset, config_path, overrides)
     seq_hash = file_sha256(sequence_path)
     key = run_key(seq_hash, cfg)
+    ckpt = checkpoint_path(out)
+    saved = None
+    if resume and ckpt.exists():
+        saved = _load_for_resume(ckpt, key)
+    elif resume:
+        done = _finished(out, key)
+        if done is not None:
+            return done
+        if notice is not None:
+            replaced = f"; {out} holds another run's results and will be replaced" if out.exists() else ""
+            notice(f"{ckpt}: no checkpoint to resume from{replaced}; starting from the beginning")
     info = init(arch=arch, precision=cfg.precision, quiet=quiet)
 
     from tifish.body.kinematics import BodyKinematics
-    from tifish.io.checkpoint import checkpoint_path, load_checkpoint, save_checkpoint
     from tifish.run_loop import FlowRun
 
     kin = BodyKinematics(seq)
     run = FlowRun(kin, cfg)
-    ckpt = checkpoint_path(out)
-    if resume:
-        arrays, meta = load_checkpoint(ckpt)
-        if meta.get("key") != key:
-            raise InputError(str(ckpt), "", "checkpoint belongs to another sequence or configuration")
-        run.restore(arrays, meta)
+    if saved is not None:
+        _restore(run, ckpt, *saved, precision=info["precision"])
+    # A checkpoint killed while being written leaves its temporary file behind.
+    for partial in ckpt.parent.glob(f".{ckpt.name}.*.tmp"):
+        partial.unlink(missing_ok=True)
     logger = _open_rerun(rerun, show_points)
     start = _time.perf_counter()
     wall_before = float(run.wall_s)
@@ -161,9 +190,12 @@ def simulate(sequence_path: str | os.PathLike, output_path: str | os.PathLike | 
             if progress is not None:
                 progress.update(run.time, run.steps, run.wall_s)
             now = _time.perf_counter()
-            if interrupted["flag"] or now - last_ckpt >= cfg.checkpoint_every:
+            # Before the first step there is nothing a checkpoint would save.
+            due = run.steps > 0 and now - last_ckpt >= cfg.checkpoint_every
+            if interrupted["flag"] or due:
                 arrays, meta = run.capture()
-                meta["key"] = key
+                meta.update(key=key, format=CHECKPOINT_FORMAT, tifish_version=__version__,
+                            precision=info["precision"])
                 save_checkpoint(ckpt, arrays, meta)
                 last_ckpt = now
                 if interrupted["flag"]:
@@ -176,7 +208,6 @@ def simulate(sequence_path: str | os.PathLike, output_path: str | os.PathLike | 
         if logger is not None:
             logger.close()
     data = run.results()
-    from tifish import __version__
     from tifish.io.results import write_results
 
     attrs = {"tifish_version": __version__, "preset": cfg.name, "config": cfg.to_dict(),
@@ -190,7 +221,60 @@ def simulate(sequence_path: str | os.PathLike, output_path: str | os.PathLike | 
         ckpt.unlink()
     return {"output": str(out), "frames": int(len(data["time"])), "steps": int(run.steps),
             "wall_s": float(run.wall_s), "cells": int(np.prod(run.domain.shape)),
-            "arch": attrs["arch"], "key": key}
+            "arch": attrs["arch"], "key": key, "status": "ran" if saved is None else "resumed"}
+
+
+def _load_for_resume(ckpt: Path, key: str) -> tuple[dict, dict]:
+    """The arrays and metadata of the checkpoint ``ckpt`` if it belongs to the run ``key``
+    and to this version of tifish; InputError saying which it is not otherwise."""
+    from tifish.io.checkpoint import load_checkpoint
+
+    arrays, meta = load_checkpoint(ckpt)
+    restart = "run without --resume to start again"
+    version = meta.get("tifish_version", "an earlier version")
+    fmt = meta.get("format", 1)
+    if version != __version__ or fmt != CHECKPOINT_FORMAT:
+        raise InputError(str(ckpt), "", f"checkpoint written by tifish {version} (checkpoint format "
+                         f"{fmt}); this is tifish {__version__} (format {CHECKPOINT_FORMAT}): resume "
+                         f"with that version, or {restart}")
+    if meta.get("key") != key:
+        raise InputError(str(ckpt), "", f"checkpoint belongs to another sequence or configuration; {restart}")
+    return arrays, meta
+
+
+def _restore(run, ckpt: Path, arrays: dict, meta: dict, precision: str) -> None:
+    """Put the checkpoint back into ``run``; InputError if it does not fit."""
+    from tifish.snapshot import SnapshotMismatch
+
+    if meta.get("precision") != precision:
+        raise InputError(str(ckpt), "", f"checkpoint computed in {meta.get('precision')}, this run in "
+                         f"{precision}: resume with --precision {meta.get('precision')}")
+    try:
+        run.restore(arrays, meta)
+    except SnapshotMismatch as err:
+        raise InputError(str(ckpt), "", f"checkpoint does not fit this run ({err}): written by another "
+                         "configuration or version; run without --resume to start again") from None
+    except (KeyError, TypeError, ValueError) as err:
+        raise InputError(str(ckpt), "", f"corrupt checkpoint ({type(err).__name__}: {err})") from None
+
+
+def _finished(out: Path, key: str) -> dict | None:
+    """The summary of ``out`` if it already holds the results of the run ``key``, else None."""
+    from tifish.io.results import read_results
+
+    if not out.is_file():
+        return None
+    try:
+        res = read_results(out)
+    except InputError:
+        return None
+    attrs = res.attrs
+    if attrs.get("key") != key:
+        return None
+    return {"output": str(out), "frames": int(len(res["time"])), "steps": int(attrs.get("steps", 0)),
+            "wall_s": float(attrs.get("wall_s", 0.0)),
+            "cells": int(np.prod(attrs.get("domain_shape", [0]))), "arch": str(attrs.get("arch", "")),
+            "key": key, "status": "already done"}
 
 
 def _open_rerun(rerun, show_points: bool):
