@@ -164,6 +164,8 @@ def simulate(sequence_path: str | os.PathLike, output_path: str | os.PathLike | 
     run = FlowRun(kin, cfg)
     if saved is not None:
         _restore(run, ckpt, *saved, precision=info["precision"])
+        if notice is not None:
+            notice(f"{ckpt}: resuming at t = {run.time * 1e3:.3f} ms, step {run.steps}")
     # A checkpoint killed while being written leaves its temporary file behind.
     for partial in ckpt.parent.glob(f".{ckpt.name}.*.tmp"):
         partial.unlink(missing_ok=True)
