@@ -275,7 +275,7 @@ def _finished(out: Path, key: str) -> dict | None:
         return None
     return {"output": str(out), "frames": int(len(res["time"])), "steps": int(attrs.get("steps", 0)),
             "wall_s": float(attrs.get("wall_s", 0.0)),
-            "cells": int(np.prod(attrs.get("domain_shape", [0]))), "arch": str(attrs.get("arch", "")),
+            "cells": int(res["grid/cells"][0, 0]), "arch": str(attrs.get("arch", "")),
             "key": key, "status": "already done"}
 
 
