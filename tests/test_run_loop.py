@@ -20,6 +20,7 @@ def _run():
     return FlowRun(BodyKinematics(steady_swimmer(cycles=0.5, stations=41)), cfg)
 
 
+@pytest.mark.slow  # two runs in one process: the second compiles every kernel again (330 s here)
 def test_a_fresh_run_given_a_capture_after_steps_finishes_the_same():
     """Second method: the uninterrupted run. Issue 19: a fresh run (no previous step, no
     previous body momentum) refused a capture taken after a step."""
