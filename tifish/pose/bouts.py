@@ -1,0 +1,79 @@
+"""Swim bouts: stretches of tail activity in a recording, and their tail-beat frequency.
+
+Tail activity is the speed of the tail-tip angle relative to the head, |d(θ(ℓ) − ψ)/dt|
+(rad/s), averaged over a sliding window of ``window`` seconds. A bout is a run where the
+activity exceeds ``threshold`` (default: 6 robust standard deviations above the median
+activity, at least ``floor`` rad/s, so a still recording yields no bout), with runs closer
+than ``merge`` seconds joined, runs shorter than ``min_duration`` dropped and ``pad`` seconds
+of rest kept on either side. The tail-beat frequency is half the number of zero crossings of
+the tail angle (about its bout mean) per second between the first and the last crossing.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass
+class Bout:
+    """One bout: frames [start, stop) of the recording, its times (s) and tail-beat frequency
+    (Hz, NaN with fewer than three zero crossings)."""
+
+    start: int
+    stop: int
+    t_start: float
+    duration: float
+    frequency: float
+
+
+def tail_activity(time: np.ndarray, tail_angle: np.ndarray, window: float = 0.02) -> np.ndarray:
+    """Sliding mean (over ``window`` s) of |d tail_angle / dt| (rad/s); time (T,) s, angle (T,) rad."""
+    speed = np.abs(np.gradient(tail_angle, time))
+    dt = float(np.median(np.diff(time)))
+    n = max(1, int(round(window / dt)))
+    kernel = np.ones(n) / n
+    return np.convolve(speed, kernel, mode="same")
+
+
+def tail_beat_frequency(time: np.ndarray, tail_angle: np.ndarray) -> float:
+    """Half the zero crossings of the mean-removed tail angle per second (Hz), NaN if < 3."""
+    a = tail_angle - np.mean(tail_angle)
+    cross = np.nonzero(np.signbit(a[1:]) != np.signbit(a[:-1]))[0]
+    if cross.size < 3:
+        return float("nan")
+    # Crossing times by linear interpolation between the frames either side.
+    tc = time[cross] + (time[cross + 1] - time[cross]) * a[cross] / (a[cross] - a[cross + 1])
+    return float((cross.size - 1) / (2.0 * (tc[-1] - tc[0])))
+
+
+def find_bouts(time: np.ndarray, tail_angle: np.ndarray, threshold: float | None = None,
+               floor: float = 10.0, window: float = 0.02, merge: float = 0.03,
+               min_duration: float = 0.03, pad: float = 0.01) -> list[Bout]:
+    """Bouts in one continuous stretch (module docstring). time (T,) s, tail_angle (T,) rad."""
+    time = np.asarray(time, dtype=float)
+    act = tail_activity(time, tail_angle, window)
+    if threshold is None:
+        med = float(np.median(act))
+        mad = float(np.median(np.abs(act - med))) * 1.4826
+        threshold = max(floor, med + 6.0 * mad)
+    on = act > threshold
+    edges = np.diff(np.concatenate([[0], on.astype(int), [0]]))
+    runs = list(zip(np.nonzero(edges == 1)[0], np.nonzero(edges == -1)[0]))
+    dt = float(np.median(np.diff(time)))
+    merged: list[list[int]] = []
+    for a, b in runs:
+        if merged and (time[a] - time[merged[-1][1] - 1]) < merge:
+            merged[-1][1] = b
+        else:
+            merged.append([a, b])
+    bouts = []
+    p = int(round(pad / dt))
+    for a, b in merged:
+        if time[b - 1] - time[a] < min_duration:
+            continue
+        a, b = max(0, a - p), min(len(time), b + p)
+        bouts.append(Bout(start=int(a), stop=int(b), t_start=float(time[a]),
+                          duration=float(time[b - 1] - time[a]),
+                          frequency=tail_beat_frequency(time[a:b], tail_angle[a:b])))
+    return bouts
