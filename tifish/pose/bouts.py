@@ -5,8 +5,8 @@ Tail activity is the speed of the tail-tip angle relative to the head, |d(θ(ℓ
 activity exceeds ``threshold`` (default: 6 robust standard deviations above the median
 activity, at least ``floor`` rad/s, so a still recording yields no bout), with runs closer
 than ``merge`` seconds joined, runs shorter than ``min_duration`` dropped and ``pad`` seconds
-of rest kept on either side. The tail-beat frequency is half the number of zero crossings of
-the tail angle (about its bout mean) per second between the first and the last crossing.
+of rest kept on either side. The tail-beat frequency is half the number of sign changes of
+the tail angle (about its bout mean, with hysteresis) per second between the first and last.
 """
 from __future__ import annotations
 
@@ -36,15 +36,26 @@ def tail_activity(time: np.ndarray, tail_angle: np.ndarray, window: float = 0.02
     return np.convolve(speed, kernel, mode="same")
 
 
-def tail_beat_frequency(time: np.ndarray, tail_angle: np.ndarray) -> float:
-    """Half the zero crossings of the mean-removed tail angle per second (Hz), NaN if < 3."""
-    a = tail_angle - np.mean(tail_angle)
-    cross = np.nonzero(np.signbit(a[1:]) != np.signbit(a[:-1]))[0]
-    if cross.size < 3:
+def tail_beat_frequency(time: np.ndarray, tail_angle: np.ndarray, hysteresis: float = 0.2) -> float:
+    """Tail-beat frequency (Hz): half the sign changes of the mean-removed tail angle per second,
+    NaN with fewer than three.
+
+    A sign change counts only once the angle has gone beyond ``hysteresis`` × its largest
+    excursion on the other side (noise around zero during rest does not chatter); it is timed
+    where the angle crosses that level, which for a periodic beat is one period apart.
+    """
+    a = np.asarray(tail_angle, dtype=float) - np.mean(tail_angle)
+    h = hysteresis * float(np.max(np.abs(a), initial=0.0))
+    state, times = 0, []
+    for i in range(1, len(a)):
+        for sign in (1, -1):
+            if state != sign and sign * a[i] > h >= sign * a[i - 1]:
+                state = sign
+                # Interpolated time of crossing the level sign × h.
+                times.append(time[i - 1] + (time[i] - time[i - 1]) * (sign * h - a[i - 1]) / (a[i] - a[i - 1]))
+    if len(times) < 3:
         return float("nan")
-    # Crossing times by linear interpolation between the frames either side.
-    tc = time[cross] + (time[cross + 1] - time[cross]) * a[cross] / (a[cross] - a[cross + 1])
-    return float((cross.size - 1) / (2.0 * (tc[-1] - tc[0])))
+    return float((len(times) - 1) / (2.0 * (times[-1] - times[0])))
 
 
 def find_bouts(time: np.ndarray, tail_angle: np.ndarray, threshold: float | None = None,

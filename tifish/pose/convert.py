@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import json
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -32,6 +32,7 @@ from tifish.pose import repair
 from tifish.pose.formats import PoseTrack
 from tifish.pose.midline import fit_frames, make_basis
 
+LOOSE = 4.0  # a fit parameter with this many times its median variance is bridged, not trusted
 PLANAR = "planar body at constant depth z = 0, seen from above (2D pose import)"
 
 
@@ -42,7 +43,8 @@ class ImportOptions:
     threshold. max_gap: longest bridged gap (s). smooth: temporal smoothing window (s).
     head: stiff head's end, s/ℓ. stations: output stations. bouts: split into bouts.
     max_rms: largest RMS point-to-curve distance of a usable frame (fraction of ℓ; not applied
-    to angle tables, whose chained points drift by construction)."""
+    to angle tables, whose chained points drift by construction). outlier: a point farther
+    than this × ℓ from its frame's curve is dropped (`midline.fit_frames`)."""
 
     fps: float
     scale: float | None = None
@@ -56,7 +58,7 @@ class ImportOptions:
     stations: int = 101
     bouts: bool = False
     max_rms: float = 0.03
-    extra: dict = field(default_factory=dict)
+    outlier: float = 0.03
 
 
 @dataclass
@@ -105,9 +107,8 @@ def import_track(track: PoseTrack, options: ImportOptions) -> dict:
     world = pts * scale
     if track.y_down:
         world = world * np.array([1.0, -1.0])
-    basis = make_basis(o.head, intervals=o.extra.get("intervals", int(np.clip((len(sigma) - 1) // 3, 1, 4))))
-    fit = fit_frames(world, good, sigma, length, basis, outlier=o.extra.get("outlier", 0.03), penalty=o.extra.get("penalty", 3e-7), iterations=o.extra.get("it", 3),
-                     chords_only=track.kind == "angles", chord_penalty=o.extra.get("cpen", 1e-4))
+    basis = make_basis(o.head, intervals=int(np.clip((len(sigma) - 1) // 3, 1, 4)))
+    fit = fit_frames(world, good, sigma, length, basis, outlier=o.outlier, chords_only=track.kind == "angles")
     usable = fit.fitted & ((fit.rms <= o.max_rms * length) | (track.kind == "angles"))
     jumped = repair.jumps(np.where(usable[:, None], fit.snout, np.nan), length)
     usable &= ~jumped
@@ -159,7 +160,7 @@ def _pieces(a: int, b: int, frames, fit, usable, o: ImportOptions, window: int, 
     # A parameter the frame's points leave loose (variance well above its usual) is bridged
     # from the neighbouring frames like a lost frame.
     typical = np.nanmedian(var[ok], axis=0) if ok.any() else np.ones(var.shape[1])
-    ok_col = ok[:, None] & (var <= o.extra.get("loose", 4.0) * typical[None, :])
+    ok_col = ok[:, None] & (var <= LOOSE * typical[None, :])
     ok_col[:, ~ok_col.any(axis=0)] = ok[:, None]  # never firm: trust the frames as they are
     smooth = repair.bridge_and_smooth(values, ok_col, window)
     J = basis.size
@@ -239,9 +240,7 @@ def write_pieces(track: PoseTrack, options: ImportOptions, output: str | os.Path
 
 
 def _options_json(o: ImportOptions) -> dict:
-    d = {k: v for k, v in o.__dict__.items() if k != "extra"}
-    d.update(o.extra)
-    return d
+    return {k: (list(v) if isinstance(v, tuple) else v) for k, v in o.__dict__.items()}
 
 
 def _write(target: Path, seq, provenance: dict, atomic_write) -> None:
@@ -254,3 +253,30 @@ def _write(target: Path, seq, provenance: dict, atomic_write) -> None:
         with h5py.File(tmp, "a") as f:
             f.attrs["provenance"] = json.dumps(provenance)
             f.attrs["planar"] = PLANAR
+
+
+def import_file(kind: str, path: str | os.PathLike, output: str | os.PathLike, fps: float | None,
+                spine: str | list[str] | None = None, track: int = 0, head_length: float | None = None,
+                segment_length: float | None = None, **options) -> dict:
+    """Read ``path`` as ``kind`` (dlc, sleap, angles) and write it (`write_pieces`).
+
+    spine: keypoint names snout first (a comma-separated string or a list; dlc, sleap).
+    track: sleap track. head_length, segment_length: angles, m. options: `ImportOptions`
+    fields (scale, length, age_dpf, frames, bouts, ...). Raises InputError on bad input.
+    """
+    from tifish.pose.formats import read_angles, read_dlc, read_sleap
+
+    p = os.fspath(path)
+    if fps is None:
+        raise InputError(p, "--fps", "the frame rate is required (frames per second of the video)")
+    if kind in ("dlc", "sleap"):
+        if not spine:
+            raise InputError(p, "--spine", "give the spine's keypoints in order, snout first (e.g. Head,SB,T1,...,Tail)")
+        names = [n.strip() for n in spine.split(",")] if isinstance(spine, str) else list(spine)
+        data = read_dlc(p, names) if kind == "dlc" else read_sleap(p, names, track)
+    elif kind == "angles":
+        scale = options.pop("scale", None)
+        data = read_angles(p, head_length, segment_length, 1e-3 if scale is None else scale)
+    else:
+        raise InputError(p, "kind", f"unknown format {kind!r} (dlc, sleap or angles)")
+    return write_pieces(data, ImportOptions(fps=fps, **options), output)

@@ -106,7 +106,7 @@ class FrameFit:
 
 
 def fit_frames(points: np.ndarray, good: np.ndarray, sigma: np.ndarray, length: float,
-               basis: MidlineBasis, penalty: float = 1e-7, outlier: float = 0.03,
+               basis: MidlineBasis, penalty: float = 3e-7, outlier: float = 0.03,
                passes: int = 2, iterations: int = 3, max_curvature: float = 20.0,
                chords_only: bool = False, chord_penalty: float = 1e-4) -> FrameFit:
     """Fit every frame's midline (module docstring).

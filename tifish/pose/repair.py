@@ -54,16 +54,17 @@ def repair_angles(tail: np.ndarray, spike: float = 0.5, longest: int = 2) -> tup
     stay missing (every point behind them is then unknown). Returns the table and counts.
     """
     a = np.array(tail, dtype=float)
-    mid = np.zeros_like(a, dtype=bool)
-    mid[:, 1:-1] = np.abs(a[:, 1:-1] - 0.5 * (a[:, :-2] + a[:, 2:])) > spike
-    mid[:, -1] = np.abs(a[:, -1] - (2 * a[:, -2] - a[:, -3])) > 1.5 * spike
-    # A spike also offsets its neighbours' tests; blame only local maxima of the deviation.
-    dev = np.zeros_like(a)
-    dev[:, 1:-1] = np.abs(a[:, 1:-1] - 0.5 * (a[:, :-2] + a[:, 2:]))
-    peak = np.ones_like(mid)
-    peak[:, 1:-1] = (dev[:, 1:-1] >= dev[:, :-2]) & (dev[:, 1:-1] >= dev[:, 2:])
-    spikes = mid & peak & np.isfinite(a)
-    a[spikes] = np.nan
+    spikes = np.zeros_like(a, dtype=bool)
+    if a.shape[1] >= 3:
+        dev = np.zeros_like(a)
+        dev[:, 1:-1] = np.abs(a[:, 1:-1] - 0.5 * (a[:, :-2] + a[:, 2:]))
+        mid = dev > spike
+        mid[:, -1] = np.abs(a[:, -1] - (2 * a[:, -2] - a[:, -3])) > 1.5 * spike
+        # A spike also offsets its neighbours' tests; blame only local maxima of the deviation.
+        peak = np.ones_like(mid)
+        peak[:, 1:-1] = (dev[:, 1:-1] >= dev[:, :-2]) & (dev[:, 1:-1] >= dev[:, 2:])
+        spikes = mid & peak & np.isfinite(a)
+        a[spikes] = np.nan
     filled = 0
     idx = np.arange(a.shape[1])
     for row in a:
