@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.tifish-installed
 DEMO := demos/out
 
-.PHONY: demo test test-slow clean
+.PHONY: demo demo-real test test-slow clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -15,6 +15,9 @@ $(STAMP): pyproject.toml
 
 demo: $(STAMP)
 	$(BIN)/python demos/run_demo.py $(DEMO)
+
+demo-real: $(STAMP)
+	$(BIN)/python demos/real/run.py $(DEMO)/real
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q

@@ -2,8 +2,9 @@
 
 Tail activity is the speed of the tail-tip angle relative to the head, |d(θ(ℓ) − ψ)/dt|
 (rad/s), averaged over a sliding window of ``window`` seconds. A bout is a run where the
-activity exceeds ``threshold`` (default: 6 robust standard deviations above the median
-activity, at least ``floor`` rad/s, so a still recording yields no bout), with runs closer
+activity exceeds ``threshold`` (default: the largest of 6 robust standard deviations above the rest level,
+taken from the quietest fifth of the recording, a fifth of the swimming level, its 95th
+percentile, and ``floor`` rad/s, so a still recording yields no bout), with runs closer
 than ``merge`` seconds joined, runs shorter than ``min_duration`` dropped and ``pad`` seconds
 of rest kept on either side. The tail-beat frequency is half the number of sign changes of
 the tail angle (about its bout mean, with hysteresis) per second between the first and last.
@@ -65,9 +66,13 @@ def find_bouts(time: np.ndarray, tail_angle: np.ndarray, threshold: float | None
     time = np.asarray(time, dtype=float)
     act = tail_activity(time, tail_angle, window)
     if threshold is None:
-        med = float(np.median(act))
-        mad = float(np.median(np.abs(act - med))) * 1.4826
-        threshold = max(floor, med + 6.0 * mad)
+        # The rest level from the quietest fifth of the recording (a clip cut around a bout is
+        # mostly activity, so the median would be a swimming level).
+        rest = act[act <= np.quantile(act, 0.2)]
+        base = float(np.median(rest))
+        spread = float(np.median(np.abs(rest - base))) * 1.4826
+        # A fifth of the swimming level (95th percentile) keeps slow drifts of the tail out.
+        threshold = max(floor, base + 6.0 * spread, 0.2 * float(np.quantile(act, 0.95)))
     on = act > threshold
     edges = np.diff(np.concatenate([[0], on.astype(int), [0]]))
     runs = list(zip(np.nonzero(edges == 1)[0], np.nonzero(edges == -1)[0]))

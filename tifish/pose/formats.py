@@ -64,9 +64,9 @@ def read_dlc(path: str | os.PathLike, spine: list[str]) -> PoseTrack:
     if not os.path.isfile(p):
         raise InputError(p, "", "no such file")
     if p.lower().endswith((".h5", ".hdf5")):
-        header, values = _dlc_h5(p)
+        header, values, index = _dlc_h5(p)
     else:
-        header, values = _dlc_csv(p)
+        header, values, index = _dlc_csv(p)
     parts, coords = header
     names = list(dict.fromkeys(parts))
     cols = {(b, c): i for i, (b, c) in enumerate(zip(parts, coords))}
@@ -78,10 +78,20 @@ def read_dlc(path: str | os.PathLike, spine: list[str]) -> PoseTrack:
     pick = [names[i] for i in idx]
     xy = np.stack([np.stack([values[:, cols[(n, "x")]], values[:, cols[(n, "y")]]], -1) for n in pick], 1)
     lik = np.stack([values[:, cols[(n, "likelihood")]] for n in pick], 1)
-    return _track(p, "dlc", xy, lik, pick, np.arange(values.shape[0]))
+    # DeepLabCut's index column is the frame number: rows cut from a longer file keep their times.
+    frames = np.arange(values.shape[0]) if index is None else index
+    return _track(p, "dlc", xy, lik, pick, frames)
 
 
-def _dlc_csv(p: str) -> tuple[tuple[list[str], list[str]], np.ndarray]:
+def _frame_index(first_column: np.ndarray) -> np.ndarray | None:
+    """The frame numbers when the index column holds increasing integers, else None."""
+    v = np.asarray(first_column, dtype=float)
+    if v.size and np.all(np.isfinite(v)) and np.all(v == np.round(v)) and np.all(np.diff(v) > 0):
+        return v.astype(int)
+    return None
+
+
+def _dlc_csv(p: str):
     import pandas as pd
 
     with open(p, newline="", encoding="utf-8", errors="replace") as fh:
@@ -96,15 +106,16 @@ def _dlc_csv(p: str) -> tuple[tuple[list[str], list[str]], np.ndarray]:
         raise InputError(p, "rows 2-3", "not a DeepLabCut CSV (expected bodyparts and coords rows)")
     parts, coords = rows[1][1:], [c.strip() for c in rows[2][1:]]
     try:
-        values = pd.read_csv(p, header=None, skiprows=3).to_numpy(dtype=float)[:, 1:]
+        table = pd.read_csv(p, header=None, skiprows=3).to_numpy(dtype=float)
     except (ValueError, pd.errors.ParserError) as err:
         raise InputError(p, "data rows", f"not numbers ({err})") from None
+    values = table[:, 1:]
     if values.shape[1] != len(parts):
         raise InputError(p, "data rows", f"{values.shape[1]} values per row, header has {len(parts)}")
-    return (parts, coords), values
+    return (parts, coords), values, _frame_index(table[:, 0])
 
 
-def _dlc_h5(p: str) -> tuple[tuple[list[str], list[str]], np.ndarray]:
+def _dlc_h5(p: str):
     import pandas as pd
 
     try:
@@ -118,7 +129,11 @@ def _dlc_h5(p: str) -> tuple[tuple[list[str], list[str]], np.ndarray]:
         raise InputError(p, "columns", "multi-animal DeepLabCut file (individuals level): not supported")
     parts = [str(v) for v in cols.get_level_values("bodyparts")]
     coords = [str(v) for v in cols.get_level_values("coords")]
-    return (parts, coords), df.to_numpy(dtype=float)
+    try:
+        index = _frame_index(df.index.to_numpy())
+    except (TypeError, ValueError):
+        index = None
+    return (parts, coords), df.to_numpy(dtype=float), index
 
 
 def read_sleap(path: str | os.PathLike, spine: list[str], track: int = 0) -> PoseTrack:
