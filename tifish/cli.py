@@ -171,7 +171,7 @@ def _frames(value: str | None):
 @click.option("--scale", type=float, default=None, help="Metres per pixel (angles: per table unit; default mm).")
 @click.option("--length", type=float, default=None, help="Body length, m (the scale then follows from the spine).")
 @click.option("--age", "age_dpf", type=float, default=None, help="Age, dpf (metadata; morphology is scaled to the length).")
-@click.option("--frames", "frames", default=None, help="A:B, frames to use (Python slice).")
+@click.option("--frames", "frames", default=None, help="A:B, the rows of the file to use (Python slice).")
 @click.option("--bouts", is_flag=True, help="Split into swim bouts: -o is then a folder (bout_NNN.h5, bouts.csv).")
 @click.option("--max-gap", type=float, default=0.02, show_default=True, help="Longest gap bridged, s.")
 @click.option("--smooth", type=float, default=0.006, show_default=True, help="Temporal smoothing window, s.")
