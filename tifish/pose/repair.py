@@ -137,6 +137,12 @@ def bridge_and_smooth(values: np.ndarray, usable: np.ndarray, window: int,
                 col[a:b] = savgol_filter(col[a:b], w, order, mode="interp")
         if (~keep).any():
             _bridge(t, col, keep, window, order)
+            # Once more over the whole column: the bridge's joins carry kinks that the beam's
+            # accelerations (second time derivatives) would see.
+            n = len(col)
+            w = min(window, n if n % 2 == 1 else n - 1)
+            if w > order:
+                col[:] = savgol_filter(col, w, order, mode="interp")
     return out
 
 
