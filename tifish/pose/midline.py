@@ -10,11 +10,14 @@ The curvature is κ(s) = Σ_j c_j B_j(σ) / ℓ and ψ is the world angle of the
 Fit. The chord between two tracked keypoints at σ_a < σ_b points along the mean of θ over
 [σ_a, σ_b] (exactly so for a circular arc; the error is third order in the angle change along
 the chord), which is linear in (ψ, c): each chord gives one equation, weighted by its length
-(the angle noise of a chord is the point noise over its length). The snout p then follows by
-least squares from the points and the fitted shape. Points whose distance to the fitted curve
-is large are dropped and the frame refitted (gross outliers that passed the first screening).
-Every frame is fitted at once (batched normal equations, a small second-difference penalty on
-c keeps frames with few points well posed).
+(the angle noise of a chord is the point noise over its length), and the snout p follows by
+least squares from the points and the fitted shape. This starts Gauss-Newton on the point
+positions themselves (independent point errors, the efficient estimator for DeepLabCut and
+SLEAP points); tail-angle tables keep the chord fit (their chained points' errors are not
+independent). A frame with a point far from its curve, or bending more than a larva can, loses
+the point with the largest leave-one-out residual and is refitted. Every frame is fitted at
+once (batched normal equations; a small second-difference penalty on c keeps frames with few
+points well posed, and the variances of (p, ψ, c) say which parameters the points leave loose).
 """
 from __future__ import annotations
 
