@@ -6,11 +6,13 @@ line on stderr naming the file, the path inside it and the problem; never a trac
 from __future__ import annotations
 
 import json
+import logging
 import sys
 
 import click
 
 from tifish.errors import InputError
+from tifish.runtime import ARCHS
 
 
 class _Group(click.Group):
@@ -22,6 +24,25 @@ class _Group(click.Group):
         except InputError as err:
             click.echo(f"tifish: {err}", err=True)
             sys.exit(2)
+
+
+def _show_debug_log(ctx, param, value) -> None:  # noqa: ARG001 - click callback signature
+    if value:
+        logging.basicConfig(level=logging.DEBUG, stream=sys.stderr, format="%(name)s: %(message)s")
+
+
+def _device_options(default_arch: str | None):
+    """--arch, --precision and --verbose, the same for every command that runs kernels."""
+    def add(f):
+        f = click.option("--verbose", is_flag=True, expose_value=False, callback=_show_debug_log,
+                         help="Also show Taichi's start-up messages and the device probes.")(f)
+        f = click.option("--precision", type=click.Choice(["f32", "f64"]), default=None,
+                         help="Default: f64 on the CPU, f32 on a GPU.")(f)
+        return click.option("--arch", type=click.Choice(ARCHS), default=default_arch,
+                            show_default=default_arch is not None,
+                            help="auto never picks a software Vulkan device; vulkan runs on one."
+                            + ("" if default_arch else " Default: each case's own (auto)."))(f)
+    return add
 
 
 @click.group(cls=_Group)
@@ -45,7 +66,8 @@ def info(file: str, as_json: bool) -> None:
 @click.argument("case")
 @click.option("--preset", type=click.Choice(["quick", "full"]), default="quick", show_default=True)
 @click.option("--json", "as_json", is_flag=True, help="Print exactly one JSON object.")
-def validate(case: str, preset: str, as_json: bool) -> None:
+@_device_options(None)
+def validate(case: str, preset: str, as_json: bool, arch: str | None, precision: str | None) -> None:
     """Run a validation case (`tifish validate list` lists them)."""
     from tifish.validate import available, run_case
 
@@ -56,7 +78,7 @@ def validate(case: str, preset: str, as_json: bool) -> None:
         click.echo(f"tifish: validate: unknown case {case!r}; known: {', '.join(available())}", err=True)
         sys.exit(2)
     try:
-        out = run_case(case, preset)
+        out = run_case(case, preset, arch=arch, precision=precision)
     except InputError:
         raise
     except Exception as err:  # noqa: BLE001 - SPEC.md 9: exit 2 on error, with a reason
@@ -79,7 +101,8 @@ def validate(case: str, preset: str, as_json: bool) -> None:
 @click.argument("name", required=False, default="all")
 @click.option("--quick", is_flag=True, help="Smaller sizes, for a smoke run.")
 @click.option("--json", "as_json", is_flag=True, help="Print exactly one JSON object.")
-def bench(name: str, quick: bool, as_json: bool) -> None:
+@_device_options(None)
+def bench(name: str, quick: bool, as_json: bool, arch: str | None, precision: str | None) -> None:
     """Run benchmarks (flow, beam, ...); ratios and per-cell costs, medians of repeats."""
     from tifish.bench import available, run_bench
 
@@ -88,7 +111,7 @@ def bench(name: str, quick: bool, as_json: bool) -> None:
     if unknown:
         click.echo(f"tifish: bench: unknown {unknown[0]!r}; known: {', '.join(available())}", err=True)
         sys.exit(2)
-    out = {n: run_bench(n, quick=quick) for n in names}
+    out = {n: run_bench(n, quick=quick, arch=arch, precision=precision) for n in names}
     if len(names) == 1:
         out = out[names[0]]
     click.echo(json.dumps(out, indent=None if as_json else 2))
@@ -168,9 +191,7 @@ def dynamics(sequence: str, forces: str, output: str, method: str) -> None:
 @click.option("-o", "--output", type=click.Path(), default=None,
               help="Output results.h5 (default: <sequence>.results.h5 beside the input).")
 @click.option("--preset", default="ci", show_default=True, help="ci | coarse | medium | paper.")
-@click.option("--arch", type=click.Choice(["auto", "cpu", "gpu"]), default="auto", show_default=True)
-@click.option("--precision", type=click.Choice(["f32", "f64"]), default=None,
-              help="Default: f64 on the CPU, f32 on a GPU.")
+@_device_options("auto")
 @click.option("--config", "config_path", type=click.Path(), default=None, help="TOML overriding preset fields.")
 @click.option("--resume", is_flag=True, help="Continue from the checkpoint beside the output.")
 @click.option("--quiet", is_flag=True, help="No progress bar.")

@@ -182,11 +182,14 @@ def run(quick: bool = False, sizes: tuple[int, ...] | None = None) -> dict:
     sizes = tuple(int(n) for n in (sizes or SIZES))
     warmup, steps = (2, 3) if quick else (3, 7)
     before = runtime.current()
-    arch = (before or {}).get("arch", "auto")
+    arch = runtime.same_arch()
+    asked = runtime.asked_precision()
     out: dict = {"case": "sphere (D = box/4, immersed boundary) in a closed box with a Gaussian "
                          "swirl, no-slip walls", "sizes": list(sizes),
                  "load_average_start": os.getloadavg()[0], "cpu_count": os.cpu_count()}
     for prec, key in (("f32", "ns_per_cell_step"), ("f64", "ns_per_cell_step_f64")):
+        if asked is not None and prec != asked:
+            continue
         info = tifish.init(arch=arch, precision=prec, quiet=True)
         out["arch"] = info["arch"]
         out["backend"] = info["backend"]
@@ -200,7 +203,7 @@ def run(quick: bool = False, sizes: tuple[int, ...] | None = None) -> dict:
             {k: f["cycles"] for k, f in figures.items()}
         out[key.replace("ns_per_cell_step", "max_div_h_over_u")] = \
             {k: f["max_div_h_over_u"] for k, f in figures.items()}
-        if prec == "f32":
+        if prec == (asked or "f32"):
             out["mg_factor"] = max(poisson.convergence_factor(64, False, 1e-5)["factor"],
                                    poisson.convergence_factor(64, True, 1e-5)["factor"])
             bw = copy_bandwidth()
@@ -208,7 +211,7 @@ def run(quick: bool = False, sizes: tuple[int, ...] | None = None) -> dict:
             # the copy runs under the same thread policy as the step (`tifish.init`)
             out["copy_bandwidth_threads"] = info.get("cpu_threads")
             cyc = figures["128"]["cycles"] if "128" in figures else 1.0
-            bytes_cell = (ARRAYS_FIXED + ARRAYS_PER_CYCLE * cyc) * 4
+            bytes_cell = (ARRAYS_FIXED + ARRAYS_PER_CYCLE * cyc) * (4 if prec == "f32" else 8)
             out["bytes_per_cell_step"] = bytes_cell
             ns = out[key].get("128")
             if ns:
@@ -218,7 +221,7 @@ def run(quick: bool = False, sizes: tuple[int, ...] | None = None) -> dict:
     except Exception as err:  # noqa: BLE001 - an optional peer must not sink the bench
         phi_t = None
         out["phiflow_error"] = f"{type(err).__name__}: {err}"
-    if phi_t is not None and "ns_per_cell_step" in out:
+    if phi_t is not None and "32" in out.get("ns_per_cell_step", {}):
         ours = out["ns_per_cell_step"]["32"] * 32 ** 3 * 1e-9
         out["phiflow_s_per_step"] = phi_t
         out["phiflow_ratio"] = phi_t / ours

@@ -64,9 +64,9 @@ def _one(preset: str, steps: int, warmup: int) -> dict:
 
 def run(quick: bool = False) -> dict:
     """Figures per preset (quick: `ci` and `coarse` with fewer steps)."""
-    from tifish.runtime import init
+    from tifish.runtime import current, init
 
-    info = init("auto", quiet=True)
+    info = current() or init("auto", quiet=True)
     presets = ("ci", "coarse") if quick else ("coarse", "medium")
     steps = 3 if quick else 5
     out = {"arch": info, "steps_timed": steps}

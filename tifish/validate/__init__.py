@@ -14,15 +14,22 @@ def available() -> list[str]:
                   if not m.name.startswith("_"))
 
 
-def run_case(case: str, preset: str = "quick") -> dict:
+def run_case(case: str, preset: str = "quick", arch: str | None = None,
+             precision: str | None = None) -> dict:
     """Run one case and return SPEC.md section 9's object: case, preset, metrics, reference,
-    passed, wall_s."""
+    passed, wall_s, and device (what `tifish.init` chose; None for a case without kernels).
+
+    arch, precision: `tifish.init`'s, set before the case runs (None: the case's own choice)."""
+    from tifish import runtime
+
     if case not in available():
         raise KeyError(case)
+    if arch is not None or precision is not None:
+        runtime.init(arch=arch or "auto", precision=precision)
     module = importlib.import_module(f"tifish.validate.{case.replace('-', '_')}")
     start = time.perf_counter()
     out = module.run(preset=preset)
     wall = time.perf_counter() - start
     return {"case": case, "preset": preset, "metrics": out["metrics"],
             "reference": out.get("reference", {}), "passed": bool(out["passed"]),
-            "wall_s": round(wall, 3)}
+            "wall_s": round(wall, 3), "device": runtime.current()}

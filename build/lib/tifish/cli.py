@@ -1,0 +1,345 @@
+"""The `tifish` command: parse, call one library function, print, exit.
+
+Exit status: 0 success, 1 a validation or batch that ran but did not pass, 2 bad input (one
+line on stderr naming the file, the path inside it and the problem; never a traceback).
+"""
+from __future__ import annotations
+
+import json
+import sys
+
+import click
+
+from tifish.errors import InputError
+
+
+class _Group(click.Group):
+    """Turns InputError anywhere below into one line and exit status 2."""
+
+    def invoke(self, ctx):
+        try:
+            return super().invoke(ctx)
+        except InputError as err:
+            click.echo(f"tifish: {err}", err=True)
+            sys.exit(2)
+
+
+@click.group(cls=_Group)
+@click.version_option(package_name="tifish")
+def main() -> None:
+    """tifish: bending moments of swimming fish larvae from their kinematics."""
+
+
+@main.command()
+@click.argument("file", type=click.Path())
+@click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
+def info(file: str, as_json: bool) -> None:
+    """Summarise a tifish file (sequence, forces or results)."""
+    from tifish.io.info import describe, format_summary
+
+    summary = describe(file)
+    click.echo(json.dumps(summary) if as_json else format_summary(summary))
+
+
+@main.command()
+@click.argument("case")
+@click.option("--preset", type=click.Choice(["quick", "full"]), default="quick", show_default=True)
+@click.option("--json", "as_json", is_flag=True, help="Print exactly one JSON object.")
+def validate(case: str, preset: str, as_json: bool) -> None:
+    """Run a validation case (`tifish validate list` lists them)."""
+    from tifish.validate import available, run_case
+
+    if case == "list":
+        click.echo("\n".join(available()))
+        return
+    if case not in available():
+        click.echo(f"tifish: validate: unknown case {case!r}; known: {', '.join(available())}", err=True)
+        sys.exit(2)
+    try:
+        out = run_case(case, preset)
+    except InputError:
+        raise
+    except Exception as err:  # noqa: BLE001 - SPEC.md 9: exit 2 on error, with a reason
+        if as_json:
+            click.echo(json.dumps({"case": case, "preset": preset, "error": f"{type(err).__name__}: {err}",
+                                   "passed": False}))
+        click.echo(f"tifish: validate {case}: {type(err).__name__}: {err}", err=True)
+        sys.exit(2)
+    if as_json:
+        click.echo(json.dumps(out))
+    else:
+        click.echo(f"{case} ({preset}): {'PASSED' if out['passed'] else 'FAILED'} in {out['wall_s']:.1f} s")
+        for key, value in out["metrics"].items():
+            ref = out["reference"].get(key, "")
+            click.echo(f"  {key:28s} {value!s:>24}   {ref}")
+    sys.exit(0 if out["passed"] else 1)
+
+
+@main.command()
+@click.argument("name", required=False, default="all")
+@click.option("--quick", is_flag=True, help="Smaller sizes, for a smoke run.")
+@click.option("--json", "as_json", is_flag=True, help="Print exactly one JSON object.")
+def bench(name: str, quick: bool, as_json: bool) -> None:
+    """Run benchmarks (flow, beam, ...); ratios and per-cell costs, medians of repeats."""
+    from tifish.bench import available, run_bench
+
+    names = available() if name == "all" else [name]
+    unknown = [n for n in names if n not in available()]
+    if unknown:
+        click.echo(f"tifish: bench: unknown {unknown[0]!r}; known: {', '.join(available())}", err=True)
+        sys.exit(2)
+    out = {n: run_bench(n, quick=quick) for n in names}
+    if len(names) == 1:
+        out = out[names[0]]
+    click.echo(json.dumps(out, indent=None if as_json else 2))
+
+
+@main.group()
+def synth() -> None:
+    """Synthetic swimming sequences (seq.h5)."""
+
+
+def _wave_options(f):
+    for opt in reversed([
+        click.option("--age", "age_dpf", type=float, default=3.0, show_default=True, help="Age, days post fertilisation."),
+        click.option("--fps", type=float, default=2000.0, show_default=True, help="Frames per second."),
+        click.option("--amplitude", type=float, default=6.0, show_default=True, help="Peak curvature κℓ of the wave."),
+        click.option("--wave-speed", type=float, default=3.3, show_default=True, help="Curvature wave speed, ℓ per tail beat."),
+        click.option("--onset", type=float, default=0.25, show_default=True, help="s/ℓ where the wave starts."),
+        click.option("--peak", type=float, default=0.8, show_default=True, help="s/ℓ of the peak amplitude."),
+        click.option("--heading", type=float, default=0.0, show_default=True, help="Direction of travel, rad from +x."),
+        click.option("--stations", type=int, default=101, show_default=True, help="Arc-length stations."),
+        click.option("-o", "--output", required=True, type=click.Path(), help="Output seq.h5."),
+    ]):
+        f = opt(f)
+    return f
+
+
+def _write(seq, output: str) -> None:
+    from tifish.io.sequence import write_sequence
+
+    write_sequence(output, seq)
+    click.echo(f"wrote {output}: {len(seq.time)} frames, {seq.duration * 1e3:.1f} ms")
+
+
+@synth.command("steady")
+@_wave_options
+@click.option("--frequency", type=float, default=50.0, show_default=True, help="Tail-beat frequency, Hz.")
+@click.option("--cycles", type=float, default=3.0, show_default=True, help="Number of tail beats.")
+@click.option("--speed", type=float, default=8.0, show_default=True, help="Final centre-of-mass speed, ℓ/s.")
+@click.option("--ramp-cycles", type=float, default=1.0, show_default=True, help="Tail beats of ramp-up from rest.")
+def synth_steady(output: str, **options) -> None:
+    """Steady swimming: a travelling curvature wave with inertial recoil."""
+    from tifish.synth.steady import steady_swimmer
+
+    _write(steady_swimmer(**options), output)
+
+
+@synth.command("faststart")
+@_wave_options
+@click.option("--bend-amplitude", type=float, default=5.0, show_default=True, help="Stage-1 C-bend curvature κℓ.")
+@click.option("--bend-duration", type=float, default=0.006, show_default=True, help="Stage-1 duration, s.")
+@click.option("--frequency", type=float, default=70.0, show_default=True, help="Tail-beat frequency after the bend, Hz.")
+@click.option("--beats", type=float, default=3.0, show_default=True, help="Tail beats after the bend.")
+@click.option("--speed", type=float, default=15.0, show_default=True, help="Final centre-of-mass speed, ℓ/s.")
+def synth_faststart(output: str, **options) -> None:
+    """Fast start: C-bend, counter-bend, then tail beats."""
+    from tifish.synth.faststart import fast_start
+
+    _write(fast_start(**options), output)
+
+
+@main.command()
+@click.argument("sequence", type=click.Path())
+@click.option("--forces", "forces", required=True, type=click.Path(), help="forces.h5 (SPEC.md section 3).")
+@click.option("-o", "--output", required=True, type=click.Path(), help="Output results.h5.")
+@click.option("--method", type=click.Choice(["linear", "lm"]), default="linear", show_default=True,
+              help="Direct least squares or Levenberg-Marquardt (same answer).")
+def dynamics(sequence: str, forces: str, output: str, method: str) -> None:
+    """Beam loads (N, Q, M) and power from a sequence and a fluid load from any solver."""
+    from tifish.beam.dynamics import run_dynamics
+
+    run_dynamics(sequence, forces, output, method=method)
+    click.echo(f"wrote {output}")
+
+
+@main.command()
+@click.argument("sequence", type=click.Path())
+@click.option("-o", "--output", type=click.Path(), default=None,
+              help="Output results.h5 (default: <sequence>.results.h5 beside the input).")
+@click.option("--preset", default="ci", show_default=True, help="ci | coarse | medium | paper.")
+@click.option("--arch", type=click.Choice(["auto", "cpu", "gpu"]), default="auto", show_default=True)
+@click.option("--precision", type=click.Choice(["f32", "f64"]), default=None,
+              help="Default: f64 on the CPU, f32 on a GPU.")
+@click.option("--config", "config_path", type=click.Path(), default=None, help="TOML overriding preset fields.")
+@click.option("--resume", is_flag=True, help="Continue from the checkpoint beside the output.")
+@click.option("--quiet", is_flag=True, help="No progress bar.")
+@click.option("--rerun", "rerun_mode", type=click.Choice(["spawn", "save", "connect", "serve"]), default=None,
+              help="Live or saved rerun view.")
+@click.option("--rerun-target", default=None, help="File (.rrd) for save, URL for connect.")
+@click.option("--show-points", is_flag=True, help="Also stream the Lagrangian points.")
+def simulate(sequence, output, preset, arch, precision, config_path, resume, quiet, rerun_mode,
+             rerun_target, show_points) -> None:
+    """Kinematics to bending moments: flow, skin stress, beam, power -> results.h5."""
+    from tifish.run_loop import FlowDiverged
+    from tifish.simulate import simulate as run
+
+    rerun = None if rerun_mode is None else (rerun_mode, rerun_target)
+    if rerun_mode == "save" and not rerun_target:
+        raise InputError("--rerun save", "", "needs --rerun-target FILE.rrd")
+    overrides = {"precision": precision} if precision else None
+    try:
+        out = run(sequence, output, preset=preset, arch=arch, config_path=config_path, resume=resume,
+                  quiet=quiet, rerun=rerun, overrides=overrides, show_points=show_points)
+    except KeyboardInterrupt:
+        click.echo("tifish: interrupted; checkpoint written, continue with --resume", err=True)
+        sys.exit(130)
+    except FlowDiverged as err:
+        click.echo(f"tifish: simulate {sequence}: {err}", err=True)
+        sys.exit(1)
+    click.echo(f"wrote {out['output']}: {out['frames']} frames, {out['steps']} steps, "
+               f"{out['cells']} cells, {out['wall_s']:.1f} s on {out['arch']}")
+
+
+@main.command()
+@click.argument("results", nargs=-1, required=True, type=click.Path())
+@click.option("-o", "--output", "out_dir", required=True, type=click.Path(), help="Output folder.")
+@click.option("--effort", type=click.Choice(["M/T", "M/T^2"]), default="M/T", show_default=True,
+              help="Swimming-effort formula.")
+@click.option("--merge-gap-ms", type=float, default=0.5, show_default=True,
+              help="Zero crossings closer than this are one (noise chatter).")
+@click.option("--min-duration-ms", type=float, default=2.5, show_default=True, help="Shortest valid half-beat.")
+@click.option("--min-amplitude", type=float, default=0.05, show_default=True,
+              help="Smallest half-beat amplitude, fraction of the sequence's peak.")
+@click.option("--min-crossings", type=int, default=4, show_default=True)
+@click.option("--n-boot", type=int, default=1000, show_default=True, help="Bootstrap resamples for c's interval.")
+@click.option("--seed", type=int, default=0, show_default=True)
+@click.option("--water-density", type=float, default=1000.0, show_default=True, help="kg/m³, for C_d.")
+@click.option("--periodicity-threshold", type=float, default=35.0, show_default=True)
+@click.option("--no-figures", is_flag=True, help="Skip the PNG figures.")
+def analyze(results, out_dir, effort, merge_gap_ms, min_duration_ms, min_amplitude, min_crossings, n_boot,
+            seed, water_density, periodicity_threshold, no_figures) -> None:
+    """Half-beats, effort and vigour, GLMs, patterns, figures and report of a study.
+
+    Exit 0 when every file was analysed, 1 when some were skipped (named on stderr)."""
+    from tifish.analysis.study import exit_status, run_analysis
+
+    summary = run_analysis(list(results), out_dir, effort=effort, merge_gap=merge_gap_ms * 1e-3,
+                           min_duration=min_duration_ms * 1e-3, min_amplitude_fraction=min_amplitude,
+                           min_crossings=min_crossings, n_boot=n_boot, seed=seed,
+                           water_density=water_density, periodicity_threshold=periodicity_threshold,
+                           figures=not no_figures)
+    for skipped in summary.get("skipped", []):
+        click.echo(f"tifish: analyze: skipped {skipped['file']}: {skipped['reason']}", err=True)
+    click.echo(f"wrote {out_dir}: {summary.get('counts', {})}")
+    sys.exit(exit_status(summary))
+
+
+@main.command()
+@click.argument("results", type=click.Path())
+@click.option("-o", "--output", "out_dir", required=True, type=click.Path(), help="Folder for the PNGs.")
+def plot(results, out_dir) -> None:
+    """Heat maps of curvature, M and power over s/ℓ and time (paper Fig 2 style)."""
+    from tifish.viz.plots import plot_results
+
+    for path in plot_results(results, out_dir):
+        click.echo(f"wrote {path}")
+
+
+@main.command()
+@click.argument("results", type=click.Path())
+@click.option("--rerun", "rerun_mode", type=click.Choice(["spawn", "save", "connect", "serve"]), default="spawn",
+              show_default=True)
+@click.option("--rerun-target", default=None, help="File (.rrd) for save, URL for connect.")
+def view(results, rerun_mode, rerun_target) -> None:
+    """Replay a results file in rerun (body coloured by M, time series)."""
+    from tifish.viz.stream import replay
+
+    replay(results, rerun_mode, rerun_target)
+
+
+@main.command()
+@click.argument("sequence", type=click.Path())
+@click.option("--cameras", required=True, type=click.Path(), help="Calibration JSON.")
+@click.option("-o", "--output", "out_dir", required=True, type=click.Path(), help="Folder for the videos.")
+@click.option("--format", "video_format", type=click.Choice(["avi", "png"]), default="avi", show_default=True)
+def render(sequence, cameras, out_dir, video_format) -> None:
+    """Synthetic multi-camera video of the body model."""
+    from tifish.track.render import render_videos
+
+    render_videos(sequence, cameras, out_dir, video_format=video_format)
+    click.echo(f"wrote {out_dir}")
+
+
+@main.command()
+@click.argument("videos", type=click.Path())
+@click.option("--cameras", required=True, type=click.Path(), help="Calibration JSON.")
+@click.option("--age", "age_dpf", type=float, default=3.0, show_default=True)
+@click.option("--morphology", "morphology_path", type=click.Path(), default=None,
+              help="HDF5 with /morphology and attr length (e.g. a seq.h5).")
+@click.option("--fps", type=float, default=None, help="Frame rate when the videos do not carry it.")
+@click.option("--smooth", type=int, default=0, show_default=True, help="Savitzky-Golay window, frames.")
+@click.option("-o", "--output", required=True, type=click.Path(), help="Output seq.h5.")
+def track(videos, cameras, age_dpf, morphology_path, fps, smooth, output) -> None:
+    """Fit the body model to multi-camera video -> seq.h5."""
+    from tifish.track.pipeline import track_videos
+
+    out = track_videos(videos, cameras, output, age_dpf=age_dpf, morphology_path=morphology_path,
+                       fps=fps, smooth=smooth)
+    click.echo(f"wrote {output}: {out.get('frames')} frames at {out.get('frames_per_s', 0):.1f} frames/s")
+
+
+@main.command()
+@click.option("-o", "--output", required=True, type=click.Path(), help="Calibration JSON to write.")
+@click.option("--image-size", type=int, default=1024, show_default=True, help="Square image size, pixels.")
+@click.option("--field-of-view", type=float, default=12e-3, show_default=True, help="Field of view, m.")
+def cameras(output, image_size, field_of_view) -> None:
+    """Write a paper-like three-camera calibration (roughly orthogonal views)."""
+    from tifish.track.cameras import three_camera_setup
+
+    three_camera_setup(output, image_size=(image_size, image_size), field_of_view=field_of_view)
+    click.echo(f"wrote {output}")
+
+
+@main.command()
+@click.argument("sequences", nargs=-1, required=True, type=click.Path())
+@click.option("-o", "--output", "out_dir", required=True, type=click.Path(), help="Folder for <name>.results.h5.")
+@click.option("--preset", default="ci", show_default=True)
+@click.option("--config", "config_path", type=click.Path(), default=None, help="TOML overriding preset fields.")
+@click.option("--workers", type=int, default=None, help="LocalCluster worker processes (default: cores).")
+@click.option("--scheduler", default=None, help="Address of a running Dask scheduler (tcp://host:port).")
+@click.option("--gpus-per-task", type=int, default=0, show_default=True, help="Dask resource GPU per task.")
+@click.option("--retries", type=int, default=1, show_default=True, help="Retries of a failed (non-input) task.")
+@click.option("--analyze", is_flag=True, help="Run `tifish analyze` over the results into OUTDIR/report/.")
+@click.option("--json", "as_json", is_flag=True, help="Print the final report as one JSON object.")
+def batch(sequences, out_dir, preset, config_path, workers, scheduler, gpus_per_task, retries, analyze,
+          as_json) -> None:
+    """A study: every sequence one Dask task running simulate; skips finished ones.
+
+    Exit 0 when all are done (or skipped), 1 when any failed."""
+    from tifish.batch import run_batch
+
+    report = run_batch(list(sequences), out_dir, preset=preset, workers=workers, scheduler=scheduler,
+                       gpus_per_task=gpus_per_task, retries=retries, analyze=analyze,
+                       config_path=config_path, quiet=as_json)
+    if as_json:
+        click.echo(json.dumps(report.to_dict()))
+    sys.exit(report.exit_status)
+
+
+@synth.command("study")
+@click.option("-o", "--output", "out_dir", required=True, type=click.Path(), help="Folder for the results files.")
+@click.option("--sequences", type=int, default=40, show_default=True)
+@click.option("--seed", type=int, default=0, show_default=True)
+@click.option("--noise", type=float, default=0.02, show_default=True, help="Relative noise on M.")
+@click.option("--periodic", type=int, default=2, show_default=True, help="Sequences with a periodic stretch.")
+def synth_study_cmd(out_dir, sequences, seed, noise, periodic) -> None:
+    """Synthetic results files with planted half-beats, c and power exponent (tests the analysis)."""
+    from tifish.analysis.synthetic import synth_study
+
+    for planted in synth_study(out_dir, n_sequences=sequences, seed=seed, noise=noise, n_periodic=periodic):
+        click.echo(planted.path)
+
+
+if __name__ == "__main__":
+    main()

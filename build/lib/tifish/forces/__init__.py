@@ -1,0 +1,1 @@
+"""Skin stress and force per unit length (owned by the forces engineer)."""

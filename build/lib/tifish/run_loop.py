@@ -1,0 +1,215 @@
+"""The time loop of `simulate` on one uniform grid: body, flow, stress at every output time.
+
+    for each output time t_k:
+        while t < t_k:  dt = CFL step (or the preset's fixed step), never past t_k
+                        flow.step(dt)      predict, immersed-boundary forcing, project, correct
+        sample the skin stress at t_k -> f(s) head frame, totals world frame
+
+`FlowRun.results()` then runs the beam inverse dynamics and power on the sampled loads
+(`tifish.beam.dynamics.compute`) and returns the datasets of results.h5. `capture`/`restore`
+give the exact state for checkpoints.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from tifish.config import Preset
+
+class FlowDiverged(RuntimeError):
+    """The flow blew up (non-finite or implausibly fast): a solver failure, not bad input."""
+
+
+#: Fluid faster than this many times the fastest body point means the time step is unstable.
+DIVERGENCE_SPEED_FACTOR = 100.0
+
+FRAME_KEYS = ("force", "pressure_force", "viscous_force", "total_force", "total_torque",
+              "ib_force", "ib_torque", "max_divergence", "slip")
+
+
+class FlowRun:
+    """One simulation of the body of ``kin`` (a BodyKinematics) with the preset ``cfg``.
+
+    Build after `tifish.init`. Attributes: ``domain`` (tifish.simulate.Domain), ``solver``
+    (FlowSolver), ``body`` (ImmersedBody), ``stress`` (SkinStress), ``time`` (s), ``steps``.
+    """
+
+    def __init__(self, kin, cfg: Preset):
+        from tifish.body.cloud import BodyCloud, ib_inset
+        from tifish.flow.boundary import Boundary
+        from tifish.flow.grid import Grid
+        from tifish.flow.ib import ImmersedBody
+        from tifish.flow.solver import FlowSolver
+        from tifish.forces.traction import SkinStress
+        from tifish.simulate import motion_domain
+
+        self.kin = kin
+        self.cfg = cfg
+        length = kin.length
+        h = cfg.cell_size(length)
+        self.t_start = float(kin.seq.time[0])
+        self.t_end = float(kin.seq.time[-1] if cfg.duration is None else self.t_start + cfg.duration)
+        self.domain = motion_domain(kin, h, cfg.margin * length, self.t_end)
+        grid = Grid(self.domain.shape, h, tuple(self.domain.origin))
+        self.solver = FlowSolver(grid, cfg.density, cfg.viscosity, Boundary.closed_box(),
+                                 tolerance=cfg.pressure_tolerance)
+        spacing = cfg.point_spacing * h
+        cloud = BodyCloud(kin, spacing, inset=ib_inset(spacing, h))
+        s_fine = np.linspace(0.0, length, 2001)
+        volume = float(np.trapezoid(kin.morphology.area(s_fine), s_fine))
+        self.body = ImmersedBody.from_cloud(cloud, volume)
+        self.cloud = cloud
+        self.solver.forcings = [self.body]
+        self.stress = SkinStress(self.solver, kin, offset=cfg.skin_offset * h)
+        n_out = int(np.floor((self.t_end - self.t_start) / cfg.output_interval + 1e-9)) + 1
+        self.output_times = self.t_start + cfg.output_interval * np.arange(n_out)
+        self.solver.time = self.t_start
+        self.time = self.t_start
+        self.steps = 0
+        self.wall_s = 0.0
+        self.frames: dict[str, list] = {k: [] for k in FRAME_KEYS}
+        self.next_output = 0
+        self.body_speed = float(np.max(np.linalg.norm(
+            kin.centreline_world(np.linspace(self.t_start, self.t_end, 200), 1), axis=-1)))
+
+    # --- stepping ------------------------------------------------------------------------
+    @property
+    def finished(self) -> bool:
+        return self.next_output >= len(self.output_times)
+
+    def time_step(self) -> float:
+        """Fixed step of the preset, or the CFL step of the flow and the body, ≤ max_dt."""
+        cfg = self.cfg
+        if cfg.dt is not None:
+            return cfg.dt
+        h = self.domain.h
+        flow = self.solver.cfl_dt(cfg.cfl)
+        body = cfg.cfl * h / max(self.body_speed, 1e-12)
+        return min(cfg.max_dt, flow, body)
+
+    def advance_to_next_output(self) -> None:
+        """Step the flow to the next output time and sample the forces there."""
+        target = float(self.output_times[self.next_output])
+        # Equal steps that land on the output time: a short last step would make the direct
+        # forcing divide the remaining slip by a tiny dt and spike the force.
+        span = target - self.time
+        if span > 1e-12 * max(1.0, abs(target)):
+            n = max(1, int(np.ceil(span / self.time_step() - 1e-9)))
+            dt = span / n
+            for _ in range(n):
+                self.solver.step(dt)
+                self.steps += 1
+            self.solver.time = self.time = target
+        self.body.history.clear()
+        self._check_stable(target)
+        self._sample(target)
+        self.next_output += 1
+
+    def _check_stable(self, t: float) -> None:
+        speed = float(self.solver.max_speed_sum())
+        limit = DIVERGENCE_SPEED_FACTOR * max(self.body_speed, 1e-6)
+        if not (speed <= limit):  # also catches NaN
+            raise FlowDiverged(f"flow diverged by t = {t * 1e3:.3f} ms: fluid speed {speed:.3g} m/s "
+                               f"(body at most {self.body_speed:.3g} m/s); reduce the time step or CFL")
+
+    def _sample(self, t: float) -> None:
+        sample = self.stress.sample(t)
+        for key in ("force", "pressure_force", "viscous_force", "total_force", "total_torque"):
+            self.frames[key].append(np.asarray(sample[key], float))
+        self.frames["ib_force"].append(np.asarray(self.body.force, float).copy())
+        self.frames["ib_torque"].append(np.asarray(self.body.torque, float).copy())
+        self.frames["max_divergence"].append(float(self.solver.max_divergence()))
+        self.frames["slip"].append(float(self.body.slip))
+
+    # --- checkpoints ---------------------------------------------------------------------
+    def capture(self) -> tuple[dict[str, np.ndarray], dict]:
+        from tifish.snapshot import capture
+
+        arrays = capture({"solver": self.solver})
+        for key, values in self.frames.items():
+            arrays[f"frames/{key}"] = np.asarray(values, float)
+        prev = self.body._momentum_prev
+        if prev is not None:
+            arrays["body/momentum_prev/0"] = np.asarray(prev[0])
+            arrays["body/momentum_prev/1"] = np.asarray(prev[1])
+        for name in ("force", "torque"):
+            arrays[f"body/{name}"] = np.asarray(getattr(self.body, name))
+        meta = {"time": self.time, "steps": self.steps, "next_output": self.next_output,
+                "wall_s": self.wall_s, "slip": self.body.slip}
+        return arrays, meta
+
+    def restore(self, arrays: dict[str, np.ndarray], meta: dict) -> None:
+        from tifish.snapshot import restore
+
+        restore({"solver": self.solver}, {k: v for k, v in arrays.items() if ":" in k})
+        n = int(meta["next_output"])
+        for key in FRAME_KEYS:
+            values = arrays.get(f"frames/{key}", np.zeros((0,)))
+            self.frames[key] = [np.array(v) if np.ndim(v) else float(v) for v in values[:n]]
+        if "body/momentum_prev/0" in arrays:
+            self.body._momentum_prev = (arrays["body/momentum_prev/0"].copy(),
+                                        arrays["body/momentum_prev/1"].copy())
+        self.body.force = arrays["body/force"].copy()
+        self.body.torque = arrays["body/torque"].copy()
+        self.body.slip = float(meta["slip"])
+        self.time = float(meta["time"])
+        self.solver.time = self.time
+        self.steps = int(meta["steps"])
+        self.next_output = n
+        self.wall_s = float(meta["wall_s"])
+
+    # --- results -------------------------------------------------------------------------
+    def results(self) -> dict[str, np.ndarray]:
+        """Datasets of results.h5 (SPEC.md section 4) for the frames sampled so far."""
+        from tifish.beam.dynamics import compute
+
+        n = len(self.frames["force"])
+        time = self.output_times[:n]
+        force = np.asarray(self.frames["force"])
+        data, _ = compute(self.kin, time, force, np.zeros(force.shape[:2]))
+        data["fluid/pressure_force"] = np.asarray(self.frames["pressure_force"])
+        data["fluid/viscous_force"] = np.asarray(self.frames["viscous_force"])
+        data["fluid/skin_total_force"] = np.asarray(self.frames["total_force"])
+        data["fluid/skin_total_torque"] = np.asarray(self.frames["total_torque"])
+        data["fluid/ib_total_force"] = np.asarray(self.frames["ib_force"])
+        data["fluid/ib_total_torque"] = np.asarray(self.frames["ib_torque"])
+        data["flow/max_divergence"] = np.asarray(self.frames["max_divergence"])
+        data["flow/ib_slip"] = np.asarray(self.frames["slip"])
+        data["grid/cells"] = np.full((n, 1), int(np.prod(self.domain.shape)))
+        return data
+
+    # --- live view -----------------------------------------------------------------------
+    def log_frame(self, logger) -> None:
+        """Send the last sampled frame to a `tifish.viz.stream.FrameLogger`."""
+        from tifish.body.skin import skin_mesh
+
+        t = float(self.output_times[self.next_output - 1])
+        mesh = skin_mesh(self.kin, t, n_around=24, n_along=60)
+        R = self.kin.head_frame(t).rotation
+        centre = self.kin.centreline_world(t)
+        f_head = np.asarray(self.frames["force"][-1])
+        f_world = np.concatenate([f_head, np.zeros((f_head.shape[0], 1))], axis=1) @ R.T
+        scale = 0.3 * self.kin.length / max(float(np.max(np.linalg.norm(f_world, axis=1))), 1e-30)
+        lo, hi = self.domain.origin, self.domain.upper
+        from tifish.beam.dynamics import compute
+
+        # The beam fit of one frame costs milliseconds: M(0.5 ℓ) can be shown live.
+        beam, _ = compute(self.kin, np.array([t]), f_head[None], np.zeros((1, f_head.shape[0])))
+        s = self.kin.s
+        moment_mid = float(np.interp(0.5 * self.kin.length, s, beam["beam/M"][0]))
+        logger.log_frame(t, mesh, points=self.cloud.positions(t) if logger.show_points else None,
+                         vorticity=self.midplane_vorticity(t), boxes=[(lo, hi)],
+                         arrows=(centre[::4], f_world[::4] * scale),
+                         total_force=self.frames["total_force"][-1],
+                         moment_mid=moment_mid)
+
+    def midplane_vorticity(self, t: float) -> np.ndarray:
+        """|ω| (1/s) on the horizontal grid plane through the body's centre of mass, (ny, nx)."""
+        g = self.solver.grid
+        u, v, w = g.velocity_numpy()
+        h = g.h
+        k = int(np.clip(round((self.kin.com_position(t)[2] - g.origin[2]) / h - 0.5), 1, g.shape[2] - 2))
+        # z vorticity at cell centres of plane k from the face velocities (central differences).
+        uc = 0.5 * (u[1:, :, k] + u[:-1, :, k])
+        vc = 0.5 * (v[:, 1:, k] + v[:, :-1, k])
+        wz = np.gradient(vc, h, axis=0) - np.gradient(uc, h, axis=1)
+        return np.abs(wz).T

@@ -1,0 +1,224 @@
+"""`tifish simulate seq.h5`: kinematics to bending moments, end to end.
+
+    body (sequence -> kinematics -> Lagrangian points)
+    flow (immersed-boundary projection solver on a box around the whole motion, fluid at rest)
+    forces (traction on the offset skin -> force per unit length, head frame)
+    beam (inverse dynamics -> N, Q, M) and power
+    -> results.h5 (SPEC.md section 4), written atomically, with provenance.
+
+Everything a user can get wrong (the sequence, the preset, the configuration, the output
+folder) is checked before any work starts. Long runs show progress, write a checkpoint every
+`checkpoint_every` wall seconds and on Ctrl-C, and `resume=True` continues from it to the same
+answer.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import signal
+import threading
+import time as _time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from tifish.config import Preset, load_preset
+from tifish.errors import InputError
+from tifish.io.digest import file_sha256
+
+
+@dataclass
+class Domain:
+    """A box of ``shape`` cubic cells of size ``h`` (m), lower corner ``origin`` (3,) m."""
+
+    origin: np.ndarray
+    shape: tuple[int, int, int]
+    h: float
+
+    @property
+    def upper(self) -> np.ndarray:
+        return self.origin + np.asarray(self.shape) * self.h
+
+
+def _round_cells(n: float) -> int:
+    """Cells along an axis: rounded up so that multigrid coarsens several times."""
+    n = max(int(np.ceil(n)), 8)
+    step = 8 if n <= 64 else 16
+    return int(step * np.ceil(n / step))
+
+
+def motion_domain(kin, h: float, margin: float, t_end: float | None = None) -> Domain:
+    """Bounding box of the body over the whole motion plus ``margin`` (m) on every side."""
+    t0 = float(kin.seq.time[0])
+    t1 = float(kin.seq.time[-1] if t_end is None else t_end)
+    times = np.linspace(t0, t1, max(2, int(np.ceil((t1 - t0) / 2.5e-4)) + 1))
+    centre = kin.centreline_world(times)
+    half = 0.5 * max(float(np.max(kin.morphology.width)), float(np.max(kin.morphology.height)))
+    lo = centre.reshape(-1, 3).min(axis=0) - half - margin
+    hi = centre.reshape(-1, 3).max(axis=0) + half + margin
+    shape = tuple(_round_cells((hi[a] - lo[a]) / h) for a in range(3))
+    extent = np.asarray(shape) * h
+    origin = 0.5 * (lo + hi) - 0.5 * extent
+    return Domain(origin=origin, shape=shape, h=h)
+
+
+def run_key(sequence_hash: str, preset: Preset) -> str:
+    """Identity of a run: the sequence's content and the resolved configuration."""
+    blob = json.dumps({"sequence": sequence_hash, "config": preset.to_dict()}, sort_keys=True)
+    return hashlib.sha256(blob.encode()).hexdigest()
+
+
+def _check_output(output: Path) -> None:
+    folder = output.parent if str(output.parent) else Path(".")
+    if output.exists() and output.is_dir():
+        raise InputError(str(output), "", "is a folder; give a file name for the results")
+    if not folder.exists():
+        raise InputError(str(output), "", f"folder {folder} does not exist")
+    if not os.access(folder, os.W_OK):
+        raise InputError(str(output), "", f"folder {folder} is not writable")
+
+
+def prepare(sequence_path: str | os.PathLike, output_path: str | os.PathLike | None,
+            preset: str, config_path: str | os.PathLike | None, overrides: dict | None):
+    """Read and check every input before any work: (sequence, preset, output path)."""
+    from tifish.io.sequence import read_sequence
+
+    seq_path = os.fspath(sequence_path)
+    cfg = load_preset(preset, config_path, **(overrides or {}))
+    if cfg.levels > 1:
+        raise InputError("--preset", "", f"preset {cfg.name!r} needs {cfg.levels} refined grid levels; "
+                         "the refined (multi-level) solver is not built yet. Use ci, coarse or medium.")
+    seq = read_sequence(seq_path)
+    if len(seq.time) < 6:
+        raise InputError(seq_path, "/time", f"has {len(seq.time)} frames; the quintic kinematics "
+                         "splines need at least 6")
+    if output_path is None:
+        name = Path(seq_path).name
+        stem = name[:-3] if name.endswith(".h5") else name
+        output_path = Path(seq_path).with_name(f"{stem}.results.h5")
+    out = Path(output_path)
+    _check_output(out)
+    if cfg.duration is not None and not (0 < cfg.duration <= seq.duration + 1e-12):
+        raise InputError("config", "[simulation].duration",
+                         f"{cfg.duration} s is outside the sequence's {seq.duration:.6g} s")
+    return seq, cfg, out
+
+
+def simulate(sequence_path: str | os.PathLike, output_path: str | os.PathLike | None = None,
+             preset: str = "ci", arch: str = "auto", config_path: str | os.PathLike | None = None,
+             resume: bool = False, quiet: bool = False, rerun: tuple[str, str | None] | None = None,
+             overrides: dict | None = None, show_points: bool = False) -> dict:
+    """Run the whole pipeline on one sequence and write results.h5.
+
+    sequence_path: seq.h5. output_path: results.h5 (default: beside the sequence,
+    ``<name>.results.h5``). preset: ci | coarse | medium | paper (tifish.config). arch: auto |
+    cpu | gpu. config_path: TOML overriding preset fields. resume: continue from the
+    checkpoint beside the output. quiet: no progress bar. rerun: (mode, target) with mode
+    spawn | save | connect | serve. overrides: preset fields set from Python.
+    Returns a summary dict (output, frames, steps, wall_s, cells, arch, key).
+    """
+    from tifish.runtime import init
+
+    seq, cfg, out = prepare(sequence_path, output_path, preset, config_path, overrides)
+    seq_hash = file_sha256(sequence_path)
+    key = run_key(seq_hash, cfg)
+    info = init(arch=arch, precision=cfg.precision, quiet=quiet)
+
+    from tifish.body.kinematics import BodyKinematics
+    from tifish.io.checkpoint import checkpoint_path, load_checkpoint, save_checkpoint
+    from tifish.run_loop import FlowRun
+
+    kin = BodyKinematics(seq)
+    run = FlowRun(kin, cfg)
+    ckpt = checkpoint_path(out)
+    if resume:
+        arrays, meta = load_checkpoint(ckpt)
+        if meta.get("key") != key:
+            raise InputError(str(ckpt), "", "checkpoint belongs to another sequence or configuration")
+        run.restore(arrays, meta)
+    logger = _open_rerun(rerun, show_points)
+    start = _time.perf_counter()
+    wall_before = float(run.wall_s)
+    last_ckpt = _time.perf_counter()
+    interrupted = {"flag": False}
+
+    def on_sigint(signum, frame):  # noqa: ARG001 - signal handler signature
+        interrupted["flag"] = True
+
+    # Ctrl-C writes a checkpoint first; only the main thread may install handlers (a Dask
+    # worker runs tasks in threads, where the scheduler handles interruption itself).
+    main_thread = threading.current_thread() is threading.main_thread()
+    old_handler = signal.signal(signal.SIGINT, on_sigint) if main_thread else None
+    progress = None if quiet else _Progress(run.t_start, run.t_end)
+    try:
+        while not run.finished:
+            run.advance_to_next_output()
+            if logger is not None:
+                run.log_frame(logger)
+            run.wall_s = wall_before + _time.perf_counter() - start
+            if progress is not None:
+                progress.update(run.time, run.steps, run.wall_s)
+            now = _time.perf_counter()
+            if interrupted["flag"] or now - last_ckpt >= cfg.checkpoint_every:
+                arrays, meta = run.capture()
+                meta["key"] = key
+                save_checkpoint(ckpt, arrays, meta)
+                last_ckpt = now
+                if interrupted["flag"]:
+                    raise KeyboardInterrupt
+    finally:
+        if main_thread:
+            signal.signal(signal.SIGINT, old_handler)
+        if progress is not None:
+            progress.close()
+        if logger is not None:
+            logger.close()
+    data = run.results()
+    from tifish import __version__
+    from tifish.io.results import write_results
+
+    attrs = {"tifish_version": __version__, "preset": cfg.name, "config": cfg.to_dict(),
+             "arch": f"{info['arch']} ({info['backend']}, {info['precision']})",
+             "wall_s": float(run.wall_s), "sequence": f"{os.fspath(sequence_path)} sha256:{seq_hash}",
+             "sequence_sha256": seq_hash, "key": key, "length": float(seq.length),
+             "age_dpf": seq.age_dpf, "domain_origin": run.domain.origin.tolist(),
+             "domain_shape": list(run.domain.shape), "cell_size": run.domain.h, "steps": run.steps}
+    write_results(out, data, attrs, seq.morphology)
+    if ckpt.exists():
+        ckpt.unlink()
+    return {"output": str(out), "frames": int(len(data["time"])), "steps": int(run.steps),
+            "wall_s": float(run.wall_s), "cells": int(np.prod(run.domain.shape)),
+            "arch": attrs["arch"], "key": key}
+
+
+def _open_rerun(rerun, show_points: bool):
+    if rerun is None:
+        return None
+    from tifish.viz.stream import FrameLogger, open_stream
+
+    mode, target = rerun
+    return FrameLogger(open_stream(mode, target), show_points=show_points)
+
+
+class _Progress:
+    """A rich progress bar in simulated time, with steps per second and time left."""
+
+    def __init__(self, t0: float, t1: float):
+        from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+        self.t0 = t0
+        self.bar = Progress(TextColumn("simulate"), BarColumn(),
+                            TextColumn("{task.fields[sim]} ms / {task.fields[span]} ms"),
+                            TextColumn("{task.fields[rate]} steps/s"), TimeRemainingColumn())
+        self.bar.start()
+        self.task = self.bar.add_task("sim", total=t1 - t0, sim="0.000",
+                                      span=f"{(t1 - t0) * 1e3:.2f}", rate="-")
+
+    def update(self, t: float, steps: int, wall: float) -> None:
+        self.bar.update(self.task, completed=t - self.t0, sim=f"{(t - self.t0) * 1e3:.3f}",
+                        rate=f"{steps / max(wall, 1e-9):.1f}")
+
+    def close(self) -> None:
+        self.bar.stop()

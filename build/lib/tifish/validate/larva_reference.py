@@ -1,0 +1,98 @@
+"""`tifish validate larva-reference`: the paper's reference case, 3 dpf larva, 50 Hz wave from rest.
+
+Runs `simulate` on `synth steady` (3.8 mm, 50 Hz, travelling curvature wave from rest) at three
+grid resolutions and measures, over the last full tail beat of the finest run:
+
+- `peak_M_s_over_L`: where along the body |M| peaks (the paper: about 0.4);
+- `M_wave_speed_over_curvature_wave_speed`: the speed of the bending-moment wave over that of
+  the curvature wave, both from the slope of the phase of the first Fourier harmonic (tail-beat
+  frequency) along 0.2-0.8 ℓ (paper: 7.1 / 3.3 ℓ per beat = 2.15);
+- `fluid_power_peak_s_over_L`: where the beat-averaged fluid power per length peaks (paper:
+  near the tail tip);
+- `residual_rms`: mean normalised residual of the beam fit;
+- `convergence_ratio`: max |M_fine - M_mid| over max |M_mid - M_coarse| on the common output
+  times and stations (< 1 when the solution converges with the grid).
+
+quick: ℓ/12, ℓ/16, ℓ/22 cells, 2 beats (minutes on 2 cores); full: ℓ/20, ℓ/28, ℓ/40, 3 beats.
+"""
+from __future__ import annotations
+
+import os
+import tempfile
+
+import numpy as np
+
+PRESETS = {
+    "quick": {"cells": (12.0, 16.0, 22.0), "cycles": 2.0, "margin": 0.4},
+    "full": {"cells": (20.0, 28.0, 40.0), "cycles": 3.0, "margin": 0.6},
+}
+FREQUENCY = 50.0
+
+
+def harmonic_phase(signal: np.ndarray, time: np.ndarray, frequency: float) -> np.ndarray:
+    """Phase (rad) of the first harmonic of ``signal`` (T,S) at ``frequency`` along S."""
+    w = 2 * np.pi * frequency
+    c = np.trapezoid(signal * np.cos(w * time)[:, None], time, axis=0)
+    s = np.trapezoid(signal * np.sin(w * time)[:, None], time, axis=0)
+    return np.unwrap(np.arctan2(s, c))
+
+
+def wave_speed(signal: np.ndarray, time: np.ndarray, s_norm: np.ndarray, frequency: float,
+               band: tuple[float, float] = (0.2, 0.8)) -> float:
+    """Speed of a travelling wave in body lengths per cycle, from the phase slope over ``band``.
+
+    A wave A(s) cos(ω t - k s) has phase k s; its speed is ω / k, in ℓ per cycle 2π / (k ℓ).
+    """
+    phase = harmonic_phase(signal, time, frequency)
+    sel = (s_norm >= band[0]) & (s_norm <= band[1])
+    slope = np.polyfit(s_norm[sel], phase[sel], 1)[0]          # rad per body length
+    return float(2 * np.pi / abs(slope)) if slope != 0 else float("inf")
+
+
+def reference_metrics(res, frequency: float = FREQUENCY) -> dict:
+    """Metrics of one results file over its last full tail beat."""
+    time = res["time"]
+    s_norm = res["s"] / res["s"][-1]
+    last = time >= time[-1] - 1.0 / frequency - 1e-12
+    t = time[last]
+    M = res["beam/M"][last]
+    kappa = res["kinematics/curvature"][last]
+    power = res["power/fluid"][last]
+    peak_M = float(s_norm[np.argmax(np.max(np.abs(M), axis=0))])
+    ratio = wave_speed(M, t, s_norm, frequency) / wave_speed(kappa, t, s_norm, frequency)
+    p_mean = np.trapezoid(power, t, axis=0) / (t[-1] - t[0])
+    return {"peak_M_s_over_L": peak_M, "M_wave_speed_over_curvature_wave_speed": float(ratio),
+            "fluid_power_peak_s_over_L": float(s_norm[np.argmax(p_mean)]),
+            "residual_rms": float(np.sqrt(np.mean(res["beam/residual"][last] ** 2))),
+            "M_peak": float(np.max(np.abs(M)))}
+
+
+def run(preset: str = "quick") -> dict:
+    from tifish.io.results import read_results
+    from tifish.io.sequence import write_sequence
+    from tifish.simulate import simulate
+    from tifish.synth.steady import steady_swimmer
+
+    p = PRESETS[preset]
+    with tempfile.TemporaryDirectory() as tmp:
+        seq_path = os.path.join(tmp, "steady.h5")
+        write_sequence(seq_path, steady_swimmer(frequency=FREQUENCY, cycles=p["cycles"]))
+        runs = []
+        for cells in p["cells"]:
+            out = os.path.join(tmp, f"r{cells:g}.h5")
+            simulate(seq_path, out, preset="ci", arch="auto", quiet=True,
+                     overrides={"cells_per_length": cells, "margin": p["margin"],
+                                "output_interval": 2.5e-4, "checkpoint_every": 1e9})
+            runs.append(read_results(out))
+    coarse, mid, fine = (r["beam/M"] for r in runs)
+    metrics = reference_metrics(runs[-1])
+    metrics["convergence_ratio"] = float(np.max(np.abs(fine - mid)) / max(np.max(np.abs(mid - coarse)), 1e-300))
+    metrics["cells_per_length"] = list(p["cells"])
+    metrics["cells_finest"] = int(runs[-1]["grid/cells"][0].sum())
+    metrics["M_peak_per_run"] = [reference_metrics(r)["M_peak"] for r in runs]
+    reference = {"peak_M_s_over_L": [0.3, 0.55], "M_wave_speed_over_curvature_wave_speed": ">= 1.5 (paper 2.15)",
+                 "fluid_power_peak_s_over_L": "near 1 (tail tip)", "convergence_ratio": "< 1"}
+    passed = (0.3 <= metrics["peak_M_s_over_L"] <= 0.55
+              and metrics["M_wave_speed_over_curvature_wave_speed"] >= 1.5
+              and metrics["convergence_ratio"] < 1.0)
+    return {"metrics": metrics, "reference": reference, "passed": bool(passed)}
