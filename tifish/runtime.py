@@ -54,7 +54,7 @@ def _into_debug_log(what: str):
         finally:
             sys.stdout.flush()
             sys.stderr.flush()
-            with contextlib.suppress(OSError, AttributeError):
+            with contextlib.suppress(OSError, AttributeError, TypeError):
                 ctypes.CDLL(None).fflush(None)  # C stdio buffers, before the descriptors move back
             os.dup2(saved[0], 1)
             os.dup2(saved[1], 2)
