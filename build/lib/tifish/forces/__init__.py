@@ -1,1 +1,0 @@
-"""Skin stress and force per unit length (owned by the forces engineer)."""

@@ -1,1 +1,0 @@
-"""Readers and writers of the tifish file formats (SPEC.md sections 2-4), all validated."""
