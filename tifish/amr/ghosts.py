@@ -1,0 +1,185 @@
+"""Ghost-cell tables of a level's cell-centred arrays, built on the host at (re)grid time.
+
+Every ghost cell of a block gets a row: its value is a weighted sum of interior cells of the
+same level (a copy from the neighbouring block, a periodic image or a wall mirror) or, where
+the level does not cover the ghost (a coarse-fine boundary), of the coarser level's cells:
+
+- a *face ghost* (first layer, across one face of an interior cell) takes the two-step
+  quadratic of Martin & Colella (2000) / Griffith (2009): a 3×3 tangential quadratic of the
+  coarse cells in the plane of the coarse cell holding the ghost gives P̃, then a quadratic
+  through P̃ (at -r/2 fine cells from the coarse-fine face), the first and second fine cells
+  (+½, +3/2) is evaluated at the ghost (-½). r = 4: (8/35) P̃ + (6/5) p₁ - (3/7) p₂.
+  These are the ghosts of the 7-point Laplacian and of the fine fluxes at coarse-fine faces:
+  with an O(h³) ghost the composite operator's truncation error is O(h) only on the
+  coarse-fine set and the solution second order;
+- every other ghost (edges, corners, the second layer) a triquadratic of the 27 coarse cells
+  around the coarse cell holding it (O(h³)); they serve prolongation and wide stencils.
+
+Rows are CSR (``ptr``); an entry reads the level's own array or its parent's (``from_parent``),
+so one kernel (`kernels.amr.ghost_fill`) fills them all, with the parent's part scaled (0 for a
+correction with homogeneous coarse-fine conditions). No entry reads a ghost, so rows are
+independent (one parallel loop). Walls are mirrors with a sign per axis (+1: zero normal
+derivative, the pressure's condition; -1: zero value).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from tifish.amr.layout import LevelLayout
+
+
+class NestingError(ValueError):
+    """A level reaches outside its parent (proper nesting violated)."""
+
+
+@dataclass
+class GhostTable:
+    """CSR rows: ghost flat index ``rows`` (R,), entries ``ptr`` (R+1,), ``src`` (E,) flat
+    index, ``from_parent`` (E,) 0/1, ``weight`` (E,)."""
+
+    rows: np.ndarray
+    ptr: np.ndarray
+    src: np.ndarray
+    from_parent: np.ndarray
+    weight: np.ndarray
+
+    @property
+    def n_rows(self) -> int:
+        return len(self.rows)
+
+
+def quadratic_weights(xi: np.ndarray) -> np.ndarray:
+    """Lagrange weights (…, 3) at offsets ``xi`` of the nodes -1, 0, 1."""
+    xi = np.asarray(xi, dtype=np.float64)
+    return np.stack([0.5 * xi * (xi - 1.0), 1.0 - xi * xi, 0.5 * xi * (xi + 1.0)], -1)
+
+
+def normal_weights(ratio: int) -> tuple[float, float, float]:
+    """Weights of (P̃, p₁, p₂) at the ghost: the quadratic through -r/2, +½, +3/2 (fine
+    cells from the coarse-fine face) evaluated at -½."""
+    nodes = (-ratio / 2.0, 0.5, 1.5)
+    x = -0.5
+    w = []
+    for i, xi in enumerate(nodes):
+        num = den = 1.0
+        for j, xj in enumerate(nodes):
+            if j != i:
+                num *= x - xj
+                den *= xi - xj
+        w.append(num / den)
+    return tuple(w)
+
+
+def ghost_offsets(layout: LevelLayout, kind: str) -> np.ndarray:
+    """Ghosted local coordinates (m, 3) of one block's ghosts: ``face`` (first layer across
+    a face), ``rest`` (all the others) or ``all``."""
+    n, g, B = layout.n, layout.ghost, layout.block
+    loc = np.stack(np.meshgrid(*[np.arange(n)] * 3, indexing="ij"), -1).reshape(-1, 3)
+    below = np.maximum(g - loc, 0)
+    above = np.maximum(loc - (g + B - 1), 0)
+    dist = below + above
+    ghost = dist.max(1) > 0
+    face = (dist.sum(1) == 1)
+    sel = {"face": face, "rest": ghost & ~face, "all": ghost}[kind]
+    return loc[sel]
+
+
+def _locate_parent(parent: LevelLayout, C: np.ndarray, what: str) -> np.ndarray:
+    flat = parent.locate(parent.wrap(C))
+    if np.any(flat < 0):
+        bad = C[np.nonzero(flat < 0)[0][0]] if C.ndim == 2 else C.reshape(-1, 3)[
+            np.nonzero(flat.reshape(-1) < 0)[0][0]]
+        raise NestingError(f"{what}: coarse cell {tuple(int(v) for v in bad)} is not on the "
+                           "coarser level (levels must nest with a margin of one coarse cell)")
+    return flat
+
+
+def build_ghost_table(level: LevelLayout, parent: LevelLayout | None, ratio: int,
+                      kind: str = "all", wall_sign: tuple[int, int, int] = (1, 1, 1)
+                      ) -> GhostTable:
+    """The ghost rows of ``level`` (see the module docstring); ``parent``: the coarser level
+    (None for level 0, which covers the box) at ``ratio``."""
+    B, g = level.block, level.ghost
+    off = ghost_offsets(level, kind)
+    nb, m = level.n_blocks, len(off)
+    slot = np.repeat(np.arange(nb), m)
+    loc = np.tile(off, (nb, 1))
+    G = level.blocks[slot] * B + loc - g
+    dst = level.flat(slot, loc)
+    Gw = level.wrap(G)
+    mirrored = np.zeros(G.shape, dtype=bool)
+    for a in range(3):
+        if not level.periodic[a]:
+            mirrored[:, a] = (G[:, a] < 0) | (G[:, a] >= level.cells[a])
+    sign = np.prod(np.where(mirrored, np.asarray(wall_sign)[None, :], 1), axis=1).astype(float)
+    same = level.locate(Gw)
+    hit = same >= 0
+
+    rows, counts, srcs, pars, ws = [], [], [], [], []
+
+    def add(r, src, par, w):
+        rows.append(r)
+        counts.append(np.full(len(r), src.shape[1], dtype=np.int64))
+        srcs.append(src.reshape(-1))
+        pars.append(np.broadcast_to(par, src.shape).reshape(-1))
+        ws.append(w.reshape(-1))
+
+    if hit.any():
+        add(dst[hit], same[hit][:, None], 0, sign[hit][:, None])
+    miss = np.nonzero(~hit)[0]
+    if len(miss):
+        if parent is None:
+            raise NestingError("level 0 must cover the box")
+        r = ratio
+        # face ghosts not across a wall: the two-step quadratic with the fine normal cells
+        dist = np.maximum(g - loc[miss], 0) + np.maximum(loc[miss] - (g + B - 1), 0)
+        is_face = (dist.sum(1) == 1) & ~mirrored[miss].any(1)
+        mf = miss[is_face]
+        if len(mf):
+            a = np.argmax(np.maximum(g - loc[mf], 0) + np.maximum(loc[mf] - (g + B - 1), 0), 1)
+            sigma = np.where(loc[mf, a] >= g + B, 1, -1)
+            e = np.eye(3, dtype=np.int64)[a] * sigma[:, None]
+            p1 = level.flat(slot[mf], loc[mf] - e)
+            p2 = level.flat(slot[mf], loc[mf] - 2 * e)
+            Gf = G[mf]
+            Cu = np.floor_divide(Gf, r)
+            xi = (Gf + 0.5) / r - (Cu + 0.5)
+            wP, w1, w2 = normal_weights(r)
+            t1 = (a + 1) % 3
+            t2 = (a + 2) % 3
+            q1 = quadratic_weights(xi[np.arange(len(mf)), t1])
+            q2 = quadratic_weights(xi[np.arange(len(mf)), t2])
+            cells, wts = [], []
+            for d1 in (-1, 0, 1):
+                for d2 in (-1, 0, 1):
+                    C = Cu.copy()
+                    C[np.arange(len(mf)), t1] += d1
+                    C[np.arange(len(mf)), t2] += d2
+                    cells.append(_locate_parent(parent, C, "coarse-fine ghost"))
+                    wts.append(wP * q1[:, d1 + 1] * q2[:, d2 + 1])
+            src = np.stack(cells + [p1, p2], 1)
+            w = np.stack(wts + [np.full(len(mf), w1), np.full(len(mf), w2)], 1)
+            par = np.concatenate([np.ones(9, dtype=np.int64), np.zeros(2, dtype=np.int64)])
+            add(dst[mf], src, par[None, :], w * sign[mf][:, None])
+        mt = miss[~is_face]
+        if len(mt):
+            Gt = G[mt]
+            Cu = np.floor_divide(Gt, r)
+            xi = (Gt + 0.5) / r - (Cu + 0.5)
+            q = [quadratic_weights(xi[:, a]) for a in range(3)]
+            cells, wts = [], []
+            for d in np.ndindex(3, 3, 3):
+                C = Cu + (np.asarray(d) - 1)[None, :]
+                cells.append(_locate_parent(parent, C, "coarse-fine ghost"))
+                wts.append(q[0][:, d[0]] * q[1][:, d[1]] * q[2][:, d[2]])
+            add(dst[mt], np.stack(cells, 1), np.ones((1, 27), dtype=np.int64),
+                np.stack(wts, 1) * sign[mt][:, None])
+    if not rows:
+        z = np.zeros(0, dtype=np.int64)
+        return GhostTable(z, np.zeros(1, dtype=np.int64), z, z, np.zeros(0))
+    cnt = np.concatenate(counts)
+    ptr = np.concatenate([[0], np.cumsum(cnt)])
+    return GhostTable(np.concatenate(rows), ptr, np.concatenate(srcs),
+                      np.concatenate(pars).astype(np.int64), np.concatenate(ws))

@@ -1,0 +1,329 @@
+"""The composite-grid Poisson problem ∇²φ = b on a `Hierarchy`, solved by BiCGStab with an
+FAC multigrid V-cycle as the preconditioner.
+
+Composite operator. The unknowns are the cells of every level not covered by a finer one;
+a covered cell holds the mean of its r³ children. The 7-point Laplacian acts on each level
+with ghosts from `tifish.amr.ghosts` (the quadratic coarse-fine ghosts); at a coarse-fine
+face the coarse cell's flux is replaced by the mean of the r² fine fluxes (refluxing). The
+sum of the operator over the composite grid (volume weighted) is then exactly the boundary
+flux (zero on periodic and wall boundaries), so the singular problem is compatible once b's
+volume-weighted mean is removed. The operator is consistent but not symmetric: hence
+BiCGStab, not CG.
+
+Preconditioner (FAC V-cycle, correction scheme; McCormick 1989, as IBAMR and AMReX's MLMG
+do). Multigrid levels run from the finest down: each refinement level, then (at ratio 4) an
+intermediate level of the same blocks at twice the spacing (so that every coarsening in the
+cycle is by 2, like the uniform multigrid's), then the next coarser refinement level, down to
+level 0, whose correction comes from the dense uniform `Multigrid`. Down: zero correction,
+ν₁ red-black Gauss-Seidel sweeps with homogeneous coarse-fine ghosts, residual, restriction
+onto the covered cells of the next level and the fine flux of the correction into the coarse
+cells beside the coarse-fine faces. Up: trilinear prolongation of the coarse correction, ν₂
+sweeps with the coarse correction in the ghosts.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import taichi as ti
+
+from tifish.amr import device
+from tifish.amr.ghosts import build_ghost_table
+from tifish.amr.hierarchy import Hierarchy
+from tifish.amr.layout import LevelLayout
+from tifish.amr.transfer import prolongation_table, reflux_table, restriction_table
+from tifish.kernels import amr as K
+
+
+class _MGLevel:
+    """One multigrid level: a layout, its correction ``e``, right-hand side ``rhs`` and
+    scratch ``res``, and its tables to the ghost parent and the next coarser MG level."""
+
+    def __init__(self, layout: LevelLayout, dtype, amr_level: int, kind: str = "amr"):
+        self.layout = layout
+        self.amr_level = amr_level       # the refinement level this one serves
+        self.kind = kind                 # "amr", "half" (ratio-4 intermediate), "uniform"
+        self.e = device.level_array(layout, dtype)
+        self.rhs = device.level_array(layout, dtype)
+        self.res = device.level_array(layout, dtype)
+        self.ghost_parent: _MGLevel | None = None
+        self.coarse: _MGLevel | None = None
+        self.ghosts_face = self.ghosts_all = None
+        self.reflux = None
+
+    def args(self):
+        lv = self.layout
+        return lv.n_blocks, lv.block, lv.n, lv.ghost
+
+
+class CompositePoisson:
+    """∇²φ = b on the composite grid of ``hierarchy`` (walls: zero normal derivative).
+
+    dtype: ti.f32/ti.f64. pre, post: Gauss-Seidel sweeps of the V-cycle per level."""
+
+    def __init__(self, hierarchy: Hierarchy, dtype, pre: int = 2, post: int = 2,
+                 bottom_cycles: int = 2):
+        self.hier = hierarchy
+        self.dtype = dtype
+        self.pre, self.post, self.bottom_cycles = int(pre), int(post), int(bottom_cycles)
+        L = hierarchy.n_levels
+        r = hierarchy.refine_ratio
+        lv = hierarchy.levels
+        self.mg: list[_MGLevel] = []
+        amr_mg: dict[int, _MGLevel] = {}
+        for l in range(L - 1, -1, -1):
+            m = _MGLevel(lv[l], dtype, l)
+            amr_mg[l] = m
+            self.mg.append(m)
+            if l > 0 and r == 4:
+                half = LevelLayout(2 * lv[l].h, tuple(c // 2 for c in lv[l].cells),
+                                   lv[l].block // 2, 1, lv[l].blocks, hierarchy.periodic)
+                self.mg.append(_MGLevel(half, dtype, l, "half"))
+        self.mg.extend(self._coarse_chain(lv[0], dtype))
+        for i, m in enumerate(self.mg):
+            m.coarse = self.mg[i + 1] if i + 1 < len(self.mg) else None
+            if m.kind != "uniform" and m.amr_level > 0:
+                m.ghost_parent = amr_mg[m.amr_level - 1]
+        for m in self.mg:
+            self._build_tables(m)
+        self._build_composite(amr_mg)
+        self.bottom_sweeps = 4 * max(self.mg[-1].layout.cells) ** 2 + 8
+        self._partial = [ti.ndarray(ti.f64, shape=(max(x.n_blocks, 1),)) for x in lv]
+        self.last_iterations = 0
+        self.last_vcycles = 0
+        self.last_history: list[float] = []
+
+    # --- construction ------------------------------------------------------------------
+    def _build_tables(self, m: _MGLevel) -> None:
+        gp = m.ghost_parent
+        pl = gp.layout if gp else None
+        rg = round(pl.h / m.layout.h) if gp else 1
+        m.ghosts_face = device.DeviceGhosts(build_ghost_table(m.layout, pl, rg, "face"),
+                                            self.dtype)
+        m.ghosts_all = device.DeviceGhosts(build_ghost_table(m.layout, pl, rg, "all"),
+                                           self.dtype)
+        if m.coarse is None:
+            return
+        rc = round(m.coarse.layout.h / m.layout.h)
+        pflat, cflat = restriction_table(m.layout, m.coarse.layout, rc)
+        m.restrict = (device.index_array(pflat), device.index_array(cflat))
+        cf, pidx, w = prolongation_table(m.layout, m.coarse.layout, rc)
+        m.prolong = (device.index_array(cf), device.index_array(pidx),
+                     device.real_array(w, self.dtype))
+        m.reflux = None
+        if m.coarse is gp:
+            t = reflux_table(m.layout, gp.layout, rg)
+            m.reflux = device.DeviceReflux(t) if t.n_faces else None
+
+    def _build_composite(self, amr_mg: dict) -> None:
+        """Per refinement level: valid-cell mask and the tables to the next coarser one."""
+        hier, r = self.hier, self.hier.refine_ratio
+        self.levels = [amr_mg[l] for l in range(hier.n_levels)]
+        self.covered_by = [None] * hier.n_levels   # (parent flat, child flat) ratio r
+        self.reflux_r = [None] * hier.n_levels
+        masks = []
+        for l, lay in enumerate(hier.levels):
+            mask = np.zeros(max(lay.size, 1))
+            flat, _ = lay.interior_cells()
+            mask[flat] = 1.0
+            masks.append(mask)
+        for l in range(1, hier.n_levels):
+            fine, crs = hier.levels[l], hier.levels[l - 1]
+            pflat, cflat = restriction_table(fine, crs, r)
+            masks[l - 1][pflat] = 0.0
+            self.covered_by[l] = (device.index_array(pflat), device.index_array(cflat))
+            t = reflux_table(fine, crs, r)
+            self.reflux_r[l] = device.DeviceReflux(t) if t.n_faces else None
+        self.masks = [device.real_array(mk, self.dtype) for mk in masks]
+        self.volume = sum(float(np.sum(mk)) * lay.h ** 3 for mk, lay in zip(masks,
+                                                                           hier.levels))
+
+    # --- vectors -------------------------------------------------------------------------
+    def new_vector(self) -> list:
+        """Zeroed arrays, one per refinement level."""
+        return [device.level_array(lay, self.dtype) for lay in self.hier.levels]
+
+    def dot(self, x: list, y: list) -> float:
+        """Σ over the composite grid of x y h³ (valid cells only)."""
+        tot = 0.0
+        for l, lay in enumerate(self.hier.levels):
+            K.block_dot(x[l], y[l], self.masks[l], self._partial[l], lay.n_blocks, lay.block,
+                        lay.n, lay.ghost)
+            tot += float(np.sum(self._partial[l].to_numpy()[:lay.n_blocks])) * lay.h ** 3
+        return tot
+
+    def integral(self, x: list) -> float:
+        """Σ over the composite grid of x h³."""
+        tot = 0.0
+        for l, lay in enumerate(self.hier.levels):
+            K.block_sum(x[l], self.masks[l], self._partial[l], lay.n_blocks, lay.block,
+                        lay.n, lay.ghost)
+            tot += float(np.sum(self._partial[l].to_numpy()[:lay.n_blocks])) * lay.h ** 3
+        return tot
+
+    def remove_mean(self, x: list) -> float:
+        """Subtract the volume-weighted mean over the composite grid; return it."""
+        mean = self.integral(x) / self.volume
+        for l, lay in enumerate(self.hier.levels):
+            K.add_interior(x[l], -mean, lay.n_blocks, lay.block, lay.n, lay.ghost)
+        return mean
+
+    @staticmethod
+    def axpby(x: list, y: list, out: list, a: float, b: float) -> None:
+        for xl, yl, ol in zip(x, y, out):
+            K.axpby(xl, yl, ol, a, b)
+
+    # --- the composite operator ----------------------------------------------------------
+    def synchronise(self, x: list, kind: str = "face") -> None:
+        """Covered cells ← mean of their children (finest first), then ghosts (coarsest
+        first), so every level's stencil sees the composite field."""
+        for l in range(self.hier.n_levels - 1, 0, -1):
+            pflat, cflat = self.covered_by[l]
+            K.restrict_mean(x[l], x[l - 1], pflat, cflat)
+        for l in range(self.hier.n_levels):
+            self._fill(self.levels[l], x[l], x[l - 1] if l else x[l], kind, 1.0)
+
+    def apply(self, x: list, out: list) -> None:
+        """out = L x on the composite grid (covered cells of ``x`` are overwritten)."""
+        self.synchronise(x)
+        for l, lay in enumerate(self.hier.levels):
+            K.laplacian(x[l], out[l], lay.n_blocks, lay.block, lay.n, lay.ghost,
+                        1.0 / lay.h ** 2)
+        for l in range(1, self.hier.n_levels):
+            t = self.reflux_r[l]
+            if t is not None:
+                K.reflux(x[l], x[l - 1], out[l - 1], t.start, t.coarse, t.covered, t.fine,
+                         t.ghost, self.hier.levels[l].h, self.hier.levels[l - 1].h, 1.0)
+
+    def residual_norm(self, x: list, b: list, r: list) -> float:
+        """r = b - L x; returns √(Σ r² h³) over the composite grid."""
+        self.apply(x, r)
+        self.axpby(b, r, r, 1.0, -1.0)
+        return math.sqrt(max(self.dot(r, r), 0.0))
+
+    # --- the preconditioner --------------------------------------------------------------
+    def _fill(self, m: _MGLevel, x, parent, kind: str, scale: float) -> None:
+        t = m.ghosts_face if kind == "face" else m.ghosts_all
+        if not t.empty:
+            K.ghost_fill(x, parent, t.rows, t.ptr, t.src, t.from_parent, t.weight, scale)
+
+    def _smooth(self, m: _MGLevel, sweeps: int, scale: float) -> None:
+        parent = m.ghost_parent.e if m.ghost_parent else m.e
+        nb, B, n, g = m.args()
+        h2 = m.layout.h ** 2
+        for _ in range(sweeps):
+            for color in (0, 1):
+                self._fill(m, m.e, parent, "face", scale)
+                K.smooth(m.e, m.rhs, color, nb, B, n, g, h2)
+
+    def vcycle(self, r: list, z: list) -> None:
+        """z ≈ L⁻¹ r (one FAC V-cycle from zero)."""
+        for l, m in enumerate(self.levels):
+            K.axpby(r[l], r[l], m.rhs, 1.0, 0.0)
+        for m in self.mg:
+            m.e.fill(0)
+        for m in self.mg[:-1]:
+            self._smooth(m, self.pre, 0.0)
+            parent = m.ghost_parent.e if m.ghost_parent else m.e
+            self._fill(m, m.e, parent, "face", 0.0)
+            nb, B, n, g = m.args()
+            K.residual(m.e, m.rhs, m.res, nb, B, n, g, 1.0 / m.layout.h ** 2)
+            pflat, cflat = m.restrict
+            K.restrict_mean(m.res, m.coarse.rhs, pflat, cflat)
+            if m.reflux is not None:
+                t = m.reflux
+                K.reflux(m.e, parent, m.coarse.rhs, t.start, t.coarse, t.covered, t.fine,
+                         t.ghost, m.layout.h, m.ghost_parent.layout.h, -1.0)
+        self._bottom(self.mg[-1])
+        for m in reversed(self.mg[:-1]):
+            c = m.coarse
+            self._fill(c, c.e, c.ghost_parent.e if c.ghost_parent else c.e, "all", 1.0)
+            cf, pidx, w = m.prolong
+            K.prolong_add(c.e, m.e, cf, pidx, w)
+            self._smooth(m, self.post, 1.0)
+        for l, m in enumerate(self.levels):
+            K.axpby(m.e, m.e, z[l], 1.0, 0.0)
+
+    def _coarse_chain(self, lay0: LevelLayout, dtype) -> list:
+        """Uniform levels below level 0 (all blocks present), each coarser by 2, while
+        every side stays even: the uniform multigrid continues on the same block kernels."""
+        out, lay = [], lay0
+        while all(c % 4 == 0 for c in lay.cells) and min(lay.cells) >= 4:
+            cells = tuple(c // 2 for c in lay.cells)
+            B = lay.block // 2 if lay.block >= 4 else 2
+            nb = np.asarray(cells) // B
+            blocks = np.stack(np.meshgrid(*[np.arange(k) for k in nb], indexing="ij"),
+                              -1).reshape(-1, 3)
+            lay = LevelLayout(2 * lay.h, cells, B, 1, blocks, lay.periodic)
+            out.append(_MGLevel(lay, dtype, 0, "uniform"))
+        return out
+
+    def _bottom(self, m: _MGLevel) -> None:
+        """The coarsest uniform level: Gauss-Seidel sweeps (a few cells; the problem is
+        singular and compatible, so the sweeps converge to a solution)."""
+        self._smooth(m, self.bottom_sweeps, 0.0)
+
+    # --- the solve -----------------------------------------------------------------------
+    def solve(self, b: list, x: list, rtol: float = 1e-10, max_iterations: int = 50,
+              atol: float = 0.0) -> float:
+        """BiCGStab (right-preconditioned by `vcycle`) for L x = b - mean(b), from x.
+
+        Stops when ‖r‖ ≤ max(rtol ‖b‖, atol) (‖·‖: √Σ (·)² h³ over the composite grid).
+        Returns ‖r‖; ``last_iterations``, ``last_vcycles`` and ``last_history`` (‖r‖ after
+        each half iteration) tell how it went. x's mean is removed at the end."""
+        self.remove_mean(b)
+        vec = {k: self.new_vector() for k in ("r", "r0", "p", "v", "ph", "s", "sh", "t")}
+        r, r0, p, v, ph, s, sh, t = (vec[k] for k in ("r", "r0", "p", "v", "ph", "s", "sh",
+                                                      "t"))
+        bnorm = math.sqrt(self.dot(b, b))
+        target = max(rtol * bnorm, atol)
+        res = self.residual_norm(x, b, r)
+        self.last_history = [res]
+        self.axpby(r, r, r0, 1.0, 0.0)
+        rho = alpha = omega = 1.0
+        it = vcycles = 0
+        while res > target and it < max_iterations:
+            rho_new = self.dot(r0, r)
+            if rho_new == 0.0:
+                break
+            beta = (rho_new / rho) * (alpha / omega)
+            self.axpby(p, v, p, 1.0, -omega)        # p - ω v
+            self.axpby(r, p, p, 1.0, beta)          # r + β (p - ω v)
+            self.vcycle(p, ph)
+            self.apply(ph, v)
+            alpha = rho_new / self.dot(r0, v)
+            self.axpby(r, v, s, 1.0, -alpha)
+            vcycles += 1
+            it += 1
+            s_norm = math.sqrt(max(self.dot(s, s), 0.0))
+            self.last_history.append(s_norm)
+            if s_norm <= target:
+                self.axpby(x, ph, x, 1.0, alpha)
+                res = s_norm
+                break
+            self.vcycle(s, sh)
+            vcycles += 1
+            self.apply(sh, t)
+            tt = self.dot(t, t)
+            omega = self.dot(t, s) / tt if tt > 0 else 0.0
+            self.axpby(x, ph, x, 1.0, alpha)
+            self.axpby(x, sh, x, 1.0, omega)
+            self.axpby(s, t, r, 1.0, -omega)
+            rho = rho_new
+            res = math.sqrt(max(self.dot(r, r), 0.0))
+            self.last_history.append(res)
+        self.remove_mean(x)
+        self.synchronise(x, "all")
+        self.last_iterations, self.last_vcycles = it, vcycles
+        return res
+
+    def fac_solve(self, b: list, x: list, cycles: int) -> list[float]:
+        """FAC alone as a stationary iteration, x += V(b - L x); returns ‖r‖ per cycle."""
+        self.remove_mean(b)
+        r, z = self.new_vector(), self.new_vector()
+        hist = [self.residual_norm(x, b, r)]
+        for _ in range(cycles):
+            self.vcycle(r, z)
+            self.axpby(x, z, x, 1.0, 1.0)
+            hist.append(self.residual_norm(x, b, r))
+        return hist

@@ -1,0 +1,160 @@
+"""Kernels on block-pool levels (`tifish.amr.layout`): flat arrays of n_slots · n³ values.
+
+Arrays are Taichi ndarrays, so each kernel compiles once per precision, however many levels
+and pools there are (a field argument would compile one copy per field). Interior loops run
+over ``ti.ndrange(n_blocks, B, B, B)`` with the block sizes as runtime arguments (no unrolled
+shape-dependent loops: cold compiles stay short). Index tables come from `tifish.amr.ghosts`
+and `tifish.amr.transfer`.
+"""
+import taichi as ti
+
+nd = ti.types.ndarray()
+
+
+@ti.func
+def cell(s, i, j, k, n, g):
+    """Flat index of interior cell (i, j, k) ∈ [0, B)³ of slot s."""
+    return ((s * n + i + g) * n + j + g) * n + k + g
+
+
+@ti.func
+def nb_sum(x: ti.template(), idx, n):
+    return x[idx - 1] + x[idx + 1] + x[idx - n] + x[idx + n] + x[idx - n * n] + x[idx + n * n]
+
+
+@ti.kernel
+def ghost_fill(x: nd, parent: nd, rows: nd, ptr: nd, src: nd, from_parent: nd, weight: nd,
+               parent_scale: ti.f64):
+    """x[rows[r]] = Σ_e weight[e] · (parent[src[e]] · parent_scale if from_parent[e] else
+    x[src[e]]) over the entries e of row r (CSR ``ptr``)."""
+    for r in range(rows.shape[0]):
+        acc = x[0] * 0.0
+        for e in range(ptr[r], ptr[r + 1]):
+            if from_parent[e] != 0:
+                acc += weight[e] * parent[src[e]] * parent_scale
+            else:
+                acc += weight[e] * x[src[e]]
+        x[rows[r]] = acc
+
+
+@ti.kernel
+def laplacian(x: nd, out: nd, nb: ti.i32, B: ti.i32, n: ti.i32, g: ti.i32, inv_h2: ti.f64):
+    """out = ∇²x (7 points) on the interior cells (ghosts filled)."""
+    for s, i, j, k in ti.ndrange(nb, B, B, B):
+        idx = cell(s, i, j, k, n, g)
+        out[idx] = (nb_sum(x, idx, n) - 6.0 * x[idx]) * inv_h2
+
+
+@ti.kernel
+def residual(x: nd, rhs: nd, out: nd, nb: ti.i32, B: ti.i32, n: ti.i32, g: ti.i32,
+             inv_h2: ti.f64):
+    """out = rhs - ∇²x on the interior cells."""
+    for s, i, j, k in ti.ndrange(nb, B, B, B):
+        idx = cell(s, i, j, k, n, g)
+        out[idx] = rhs[idx] - (nb_sum(x, idx, n) - 6.0 * x[idx]) * inv_h2
+
+
+@ti.kernel
+def smooth(x: nd, rhs: nd, color: ti.i32, nb: ti.i32, B: ti.i32, n: ti.i32, g: ti.i32,
+           h2: ti.f64):
+    """Gauss-Seidel half sweep of ∇²x = rhs on the cells with (i+j+k) % 2 == color (block
+    origins are even, so this is the global colouring)."""
+    half = B // 2
+    for s, i, j, kk in ti.ndrange(nb, B, B, half):
+        k = 2 * kk + ((i + j + color) & 1)
+        idx = cell(s, i, j, k, n, g)
+        x[idx] = (nb_sum(x, idx, n) - h2 * rhs[idx]) * (1.0 / 6.0)
+
+
+@ti.kernel
+def reflux(x: nd, xp: nd, out: nd, start: nd, coarse: nd, covered: nd, fine: nd, ghost: nd,
+           h: ti.f64, H: ti.f64, scale: ti.f64):
+    """out[c] += scale · (mean fine outward flux - coarse flux) / H at every coarse-fine face
+    (x: the fine level's array, ghosts filled; xp, out: the parent's). One pass per
+    direction, so each coarse cell is written once per pass."""
+    rr = fine.shape[1]
+    for d in ti.static(range(6)):
+        for f in range(start[d], start[d + 1]):
+            acc = x[0] * 0.0
+            for q in range(rr):
+                acc += x[fine[f, q]] - x[ghost[f, q]]
+            fine_flux = acc / (rr * h)
+            crs_flux = (xp[covered[f]] - xp[coarse[f]]) / H
+            out[coarse[f]] += scale * (fine_flux - crs_flux) / H
+
+
+@ti.kernel
+def restrict_mean(child: nd, parent: nd, pflat: nd, cflat: nd):
+    """parent[pflat[m]] = mean of child[cflat[m, :]]."""
+    nq = cflat.shape[1]
+    for m in range(pflat.shape[0]):
+        acc = child[0] * 0.0
+        for q in range(nq):
+            acc += child[cflat[m, q]]
+        parent[pflat[m]] = acc / nq
+
+
+@ti.kernel
+def prolong_add(parent: nd, child: nd, cflat: nd, pidx: nd, weight: nd):
+    """child[cflat[m]] += Σ_q weight[m, q] · parent[pidx[m, q]]."""
+    for m in range(cflat.shape[0]):
+        acc = child[0] * 0.0
+        for q in range(8):
+            acc += weight[m, q] * parent[pidx[m, q]]
+        child[cflat[m]] += acc
+
+
+@ti.kernel
+def axpby(x: nd, y: nd, out: nd, a: ti.f64, b: ti.f64):
+    """out = a x + b y (whole arrays)."""
+    for m in range(out.shape[0]):
+        out[m] = a * x[m] + b * y[m]
+
+
+@ti.kernel
+def block_dot(x: nd, y: nd, mask: nd, partial: nd, nb: ti.i32, B: ti.i32, n: ti.i32,
+              g: ti.i32):
+    """partial[s] = Σ mask · x · y over the interior of block s (float64; one block per
+    thread and no atomics, so every backend sums the same way)."""
+    for s in range(nb):
+        acc = ti.cast(0.0, ti.f64)
+        for i, j, k in ti.ndrange(B, B, B):
+            idx = cell(s, i, j, k, n, g)
+            acc += ti.cast(mask[idx], ti.f64) * ti.cast(x[idx], ti.f64) \
+                * ti.cast(y[idx], ti.f64)
+        partial[s] = acc
+
+
+@ti.kernel
+def block_sum(x: nd, mask: nd, partial: nd, nb: ti.i32, B: ti.i32, n: ti.i32, g: ti.i32):
+    """partial[s] = Σ mask · x over the interior of block s (float64)."""
+    for s in range(nb):
+        acc = ti.cast(0.0, ti.f64)
+        for i, j, k in ti.ndrange(B, B, B):
+            idx = cell(s, i, j, k, n, g)
+            acc += ti.cast(mask[idx], ti.f64) * ti.cast(x[idx], ti.f64)
+        partial[s] = acc
+
+
+@ti.kernel
+def add_interior(x: nd, c: ti.f64, nb: ti.i32, B: ti.i32, n: ti.i32, g: ti.i32):
+    """x += c on every interior cell."""
+    for s, i, j, k in ti.ndrange(nb, B, B, B):
+        x[cell(s, i, j, k, n, g)] += c
+
+
+@ti.kernel
+def to_dense(x: nd, dense: ti.template(), blocks: nd, B: ti.i32, n: ti.i32, g: ti.i32,
+             scale: ti.f64):
+    """dense[b·B + (i, j, k)] = scale · x at interior (i, j, k) of every block b (level 0)."""
+    for s, i, j, k in ti.ndrange(blocks.shape[0], B, B, B):
+        dense[blocks[s, 0] * B + i, blocks[s, 1] * B + j, blocks[s, 2] * B + k] = \
+            scale * x[cell(s, i, j, k, n, g)]
+
+
+@ti.kernel
+def from_dense(dense: ti.template(), x: nd, blocks: nd, B: ti.i32, n: ti.i32, g: ti.i32):
+    """x at the interior of every block = dense (level 0)."""
+    for s, i, j, k in ti.ndrange(blocks.shape[0], B, B, B):
+        x[cell(s, i, j, k, n, g)] = dense[blocks[s, 0] * B + i, blocks[s, 1] * B + j,
+                                          blocks[s, 2] * B + k]
