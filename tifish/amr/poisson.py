@@ -259,9 +259,12 @@ class CompositePoisson:
         return out
 
     def _bottom(self, m: _MGLevel) -> None:
-        """The coarsest uniform level: Gauss-Seidel sweeps (a few cells; the problem is
-        singular and compatible, so the sweeps converge to a solution)."""
-        self._smooth(m, self.bottom_sweeps, 0.0)
+        """The coarsest uniform level: Gauss-Seidel sweeps in one launch (a few cells; the
+        problem is singular and compatible, so the sweeps converge to a solution)."""
+        t = m.ghosts_face
+        nb, B, n, g = m.args()
+        K.bottom_solve(m.e, m.rhs, t.rows, t.ptr, t.src, t.weight, self.bottom_sweeps,
+                       nb, B, n, g, m.layout.h ** 2)
 
     # --- the solve -----------------------------------------------------------------------
     def solve(self, b: list, x: list, rtol: float = 1e-10, max_iterations: int = 50,

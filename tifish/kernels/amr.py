@@ -24,7 +24,7 @@ def nb_sum(x: ti.template(), idx, n):
 
 @ti.kernel
 def ghost_fill(x: nd, parent: nd, rows: nd, ptr: nd, src: nd, from_parent: nd, weight: nd,
-               parent_scale: ti.f64):
+               parent_scale: float):
     """x[rows[r]] = Σ_e weight[e] · (parent[src[e]] · parent_scale if from_parent[e] else
     x[src[e]]) over the entries e of row r (CSR ``ptr``)."""
     for r in range(rows.shape[0]):
@@ -38,7 +38,7 @@ def ghost_fill(x: nd, parent: nd, rows: nd, ptr: nd, src: nd, from_parent: nd, w
 
 
 @ti.kernel
-def laplacian(x: nd, out: nd, nb: ti.i32, B: ti.i32, n: ti.i32, g: ti.i32, inv_h2: ti.f64):
+def laplacian(x: nd, out: nd, nb: ti.i32, B: ti.i32, n: ti.i32, g: ti.i32, inv_h2: float):
     """out = ∇²x (7 points) on the interior cells (ghosts filled)."""
     for s, i, j, k in ti.ndrange(nb, B, B, B):
         idx = cell(s, i, j, k, n, g)
@@ -47,7 +47,7 @@ def laplacian(x: nd, out: nd, nb: ti.i32, B: ti.i32, n: ti.i32, g: ti.i32, inv_h
 
 @ti.kernel
 def residual(x: nd, rhs: nd, out: nd, nb: ti.i32, B: ti.i32, n: ti.i32, g: ti.i32,
-             inv_h2: ti.f64):
+             inv_h2: float):
     """out = rhs - ∇²x on the interior cells."""
     for s, i, j, k in ti.ndrange(nb, B, B, B):
         idx = cell(s, i, j, k, n, g)
@@ -56,7 +56,7 @@ def residual(x: nd, rhs: nd, out: nd, nb: ti.i32, B: ti.i32, n: ti.i32, g: ti.i3
 
 @ti.kernel
 def smooth(x: nd, rhs: nd, color: ti.i32, nb: ti.i32, B: ti.i32, n: ti.i32, g: ti.i32,
-           h2: ti.f64):
+           h2: float):
     """Gauss-Seidel half sweep of ∇²x = rhs on the cells with (i+j+k) % 2 == color (block
     origins are even, so this is the global colouring)."""
     half = B // 2
@@ -68,7 +68,7 @@ def smooth(x: nd, rhs: nd, color: ti.i32, nb: ti.i32, B: ti.i32, n: ti.i32, g: t
 
 @ti.kernel
 def reflux(x: nd, xp: nd, out: nd, start: nd, coarse: nd, covered: nd, fine: nd, ghost: nd,
-           h: ti.f64, H: ti.f64, scale: ti.f64):
+           h: float, H: float, scale: float):
     """out[c] += scale · (mean fine outward flux - coarse flux) / H at every coarse-fine face
     (x: the fine level's array, ghosts filled; xp, out: the parent's). One pass per
     direction, so each coarse cell is written once per pass."""
@@ -105,7 +105,7 @@ def prolong_add(parent: nd, child: nd, cflat: nd, pidx: nd, weight: nd):
 
 
 @ti.kernel
-def axpby(x: nd, y: nd, out: nd, a: ti.f64, b: ti.f64):
+def axpby(x: nd, y: nd, out: nd, a: float, b: float):
     """out = a x + b y (whole arrays)."""
     for m in range(out.shape[0]):
         out[m] = a * x[m] + b * y[m]
@@ -137,7 +137,7 @@ def block_sum(x: nd, mask: nd, partial: nd, nb: ti.i32, B: ti.i32, n: ti.i32, g:
 
 
 @ti.kernel
-def add_interior(x: nd, c: ti.f64, nb: ti.i32, B: ti.i32, n: ti.i32, g: ti.i32):
+def add_interior(x: nd, c: float, nb: ti.i32, B: ti.i32, n: ti.i32, g: ti.i32):
     """x += c on every interior cell."""
     for s, i, j, k in ti.ndrange(nb, B, B, B):
         x[cell(s, i, j, k, n, g)] += c
@@ -145,7 +145,7 @@ def add_interior(x: nd, c: ti.f64, nb: ti.i32, B: ti.i32, n: ti.i32, g: ti.i32):
 
 @ti.kernel
 def to_dense(x: nd, dense: ti.template(), blocks: nd, B: ti.i32, n: ti.i32, g: ti.i32,
-             scale: ti.f64):
+             scale: float):
     """dense[b·B + (i, j, k)] = scale · x at interior (i, j, k) of every block b (level 0)."""
     for s, i, j, k in ti.ndrange(blocks.shape[0], B, B, B):
         dense[blocks[s, 0] * B + i, blocks[s, 1] * B + j, blocks[s, 2] * B + k] = \
@@ -158,3 +158,21 @@ def from_dense(dense: ti.template(), x: nd, blocks: nd, B: ti.i32, n: ti.i32, g:
     for s, i, j, k in ti.ndrange(blocks.shape[0], B, B, B):
         x[cell(s, i, j, k, n, g)] = dense[blocks[s, 0] * B + i, blocks[s, 1] * B + j,
                                           blocks[s, 2] * B + k]
+
+
+@ti.kernel
+def bottom_solve(x: nd, rhs: nd, rows: nd, ptr: nd, src: nd, weight: nd, sweeps: ti.i32,
+                 nb: ti.i32, B: ti.i32, n: ti.i32, g: ti.i32, h2: float):
+    """``sweeps`` lexicographic Gauss-Seidel sweeps of ∇²x = rhs on a small uniform level
+    (ghost rows refreshed before each sweep; no parent entries), in one serial launch."""
+    ti.loop_config(serialize=True)
+    for _ in range(1):
+        for it in range(sweeps):
+            for r in range(rows.shape[0]):
+                acc = x[0] * 0.0
+                for e in range(ptr[r], ptr[r + 1]):
+                    acc += weight[e] * x[src[e]]
+                x[rows[r]] = acc
+            for s, i, j, k in ti.ndrange(nb, B, B, B):
+                idx = cell(s, i, j, k, n, g)
+                x[idx] = (nb_sum(x, idx, n) - h2 * rhs[idx]) * (1.0 / 6.0)

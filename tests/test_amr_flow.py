@@ -1,0 +1,66 @@
+"""The time step over a hierarchy (tifish.amr.flow) against independent answers."""
+import math
+
+import numpy as np
+import pytest
+import taichi as ti
+
+import tifish
+from tifish.amr.flow import AMRFlow
+from tifish.amr.hierarchy import Hierarchy
+from tifish.validate import amr_tgv
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _init():
+    tifish.init(arch="cpu", precision="f64", quiet=True)
+
+
+L = 2 * math.pi
+SIZE = np.array([L, L, L / 4])
+
+
+def _flow(n0, boxes, nu=amr_tgv.NU, ratio=4):
+    bx = [(np.asarray(lo) * SIZE, np.asarray(hi) * SIZE) for lo, hi in boxes]
+    hier = Hierarchy.from_boxes((n0, n0, n0 // 4), L / n0, bx, refine_ratio=ratio)
+    return AMRFlow(hier, ti.f64, 1000.0, 1000.0 * nu)
+
+
+def test_fully_refined_equals_uniform_at_fine_spacing():
+    """Level 1 over the whole box: the composite run is the uniform run at the fine spacing
+    (the coarse level only serves the multigrid), to round-off."""
+    dt = 0.01
+    runs = []
+    for n0, boxes, ratio in ((32, [], 4), (8, [((0, 0, 0), (1, 1, 1))], 4)):
+        f = _flow(n0, boxes, ratio=ratio)
+        f.set_velocity(amr_tgv.exact(0.0))
+        f.project(None)
+        for _ in range(3):
+            f.step(dt)
+        runs.append(f.velocity_error(amr_tgv.exact(3 * dt))[0])
+    assert runs[1] == pytest.approx(runs[0], rel=1e-9)
+
+
+def test_uniform_stream_crosses_coarse_fine_faces_unchanged():
+    f = _flow(16, [amr_tgv.BOX])
+    U = np.array([1.0, 0.5, 0.25])
+    f.set_velocity(lambda X, c, h: np.full(len(X), U[c]))
+    for _ in range(3):
+        f.step(0.02)
+    err, norm = f.velocity_error(lambda X, c, h: np.full(len(X), U[c]))
+    assert err < 1e-12 * norm
+
+
+def test_projection_leaves_no_composite_divergence():
+    f = _flow(16, [amr_tgv.BOX])
+    rng = np.random.default_rng(2)
+    f.set_velocity(lambda X, c, h: np.sin(X[:, 0] + c) * np.cos(2 * X[:, 1])
+                   + 0.1 * rng.standard_normal(len(X)))
+    assert f.max_divergence() > 1e-2
+    f.project(None)
+    assert f.max_divergence() * f.hier.finest.h < 1e-10
+
+
+def test_taylor_green_second_order_on_the_hierarchy():
+    errs = [amr_tgv.simulate(n, 0.05)["error"] for n in (16, 32)]
+    assert math.log2(errs[0] / errs[1]) > 1.8

@@ -1,0 +1,97 @@
+"""Coarse-fine ghost tables (tifish.amr.ghosts, tifish.amr.face_ghosts): the interpolants are
+exact on polynomials of their degree, and copies reproduce neighbours exactly (NumPy
+evaluation of the host tables, no Taichi)."""
+import numpy as np
+import pytest
+
+from tifish.amr.face_ghosts import build_face_ghost_table, face_dims, face_flat, face_size
+from tifish.amr.ghosts import NestingError, build_ghost_table, normal_weights
+from tifish.amr.hierarchy import Hierarchy
+
+
+def _hier(ratio=4, n0=8):
+    # the stencils stay clear of the periodic seams, where a polynomial has no image
+    return Hierarchy.from_boxes((n0,) * 3, 1.0 / n0, [((0.25, 0.25, 0.5), (0.75, 0.5, 0.75))],
+                                refine_ratio=ratio, block=4 * ratio // 2 if ratio == 2 else 8)
+
+
+def _fill_cells(lay, origin, fn):
+    arr = np.full(lay.size, np.nan)
+    flat, G = lay.interior_cells()
+    arr[flat] = fn(lay.cell_centres(G, origin))
+    return arr
+
+
+def _apply(t, x, parent):
+    out = x.copy()
+    for r, row in enumerate(t.rows):
+        e = slice(t.ptr[r], t.ptr[r + 1])
+        src, par, w = t.src[e], t.from_parent[e] == 1, t.weight[e]
+        out[row] = np.sum(w[par] * parent[src[par]]) + np.sum(w[~par] * x[src[~par]])
+    return out
+
+
+def test_normal_weights_match_martin_colella():
+    assert np.allclose(normal_weights(4), (8 / 35, 6 / 5, -3 / 7))
+    assert np.allclose(normal_weights(2), (8 / 15, 2 / 3, -1 / 5))
+
+
+@pytest.mark.parametrize("ratio", [2, 4])
+def test_cell_ghosts_exact_on_quadratics(ratio):
+    h = _hier(ratio)
+    crs, fine = h.levels
+    # a quadratic without periodic images in reach (the region is far from the box sides)
+    fn = lambda X: 1 + X[:, 0] - 2 * X[:, 1] + 3 * X[:, 0] * X[:, 2] + X[:, 1] ** 2
+    pc = _fill_cells(crs, h.origin, fn)
+    pf = _fill_cells(fine, h.origin, fn)
+    t = build_ghost_table(fine, crs, ratio, "all")
+    out = _apply(t, pf, pc)
+    G = fine.blocks[t.rows // fine.n ** 3] * fine.block + np.stack(
+        np.unravel_index(t.rows % fine.n ** 3, (fine.n,) * 3), 1) - fine.ghost
+    want = fn(fine.cell_centres(G, h.origin))
+    assert np.max(np.abs(out[t.rows] - want)) < 1e-12
+
+
+def test_face_ghosts_exact_on_quadratics():
+    h = _hier(4, n0=16)
+    crs, fine = h.levels
+    fn = lambda X: 0.5 + X[:, 0] ** 2 - X[:, 1] * X[:, 2] + 2 * X[:, 2]
+    for axis in range(3):
+        arrs = []
+        for lay in (crs, fine):
+            a = np.full(face_size(lay, axis), np.nan)
+            d = face_dims(lay, axis)
+            loc = np.stack(np.meshgrid(*[np.arange(k) for k in d], indexing="ij"), -1)
+            loc = loc.reshape(-1, 3)
+            for s in range(lay.n_blocks):
+                F = lay.blocks[s] * lay.block + loc - lay.ghost
+                X = h.origin + (F + 0.5) * lay.h
+                X[:, axis] -= 0.5 * lay.h
+                own = np.all((loc >= lay.ghost) & (loc <= lay.ghost + lay.block
+                             - (np.arange(3) != axis)), axis=1)
+                vals = np.where(own, fn(X), np.nan)
+                a[face_flat(lay, s, loc, axis)] = vals
+            arrs.append(a)
+        # coarse ghosts from level 0's own table first (periodic copies; far from the fine)
+        t0 = build_face_ghost_table(crs, None, 4, axis)
+        arrs[0] = _apply(t0, arrs[0], arrs[0])
+        t = build_face_ghost_table(fine, crs, 4, axis)
+        out = _apply(t, arrs[1], arrs[0])
+        slot = t.rows // (np.prod(face_dims(fine, axis)))
+        loc = np.stack(np.unravel_index(t.rows % np.prod(face_dims(fine, axis)),
+                                        face_dims(fine, axis)), 1)
+        F = fine.blocks[slot] * fine.block + loc - fine.ghost
+        X = h.origin + (F + 0.5) * fine.h
+        X[:, axis] -= 0.5 * fine.h
+        assert np.max(np.abs(out[t.rows] - fn(X))) < 1e-11
+
+
+def test_improper_nesting_refused():
+    with pytest.raises(NestingError):
+        Hierarchy.from_boxes((8, 8, 8), 1.0 / 8, [((0.25, 0.25, 0.25), (0.75, 0.75, 0.75)),
+                                                 ((0.25, 0.25, 0.25), (0.5, 0.5, 0.5))],
+                             periodic=(False,) * 3)
+    # at a wall no margin is needed
+    Hierarchy.from_boxes((8, 8, 8), 1.0 / 8, [((0.0, 0.0, 0.0), (0.5, 0.5, 0.5)),
+                                             ((0.0, 0.0, 0.0), (0.25, 0.25, 0.25))],
+                         periodic=(False,) * 3)

@@ -1,0 +1,278 @@
+"""Face-centred (MAC velocity) arrays of a level: ghost tables and the face restriction.
+
+A velocity component ``axis`` is stored per block as (n+1) planes along the axis by n × n
+across (`face_dims`): slot (s, i, j, k) holds the face on the lower ``axis`` side of ghosted
+cell (i, j, k), so the upwind-biased stencil of the block's top face (two faces beyond it)
+stays in the block's storage. A block's own faces are the
+B+1 planes ``[g, g+B]`` along the axis (both block sides) by B² across; a face on a block
+side is stored by both blocks. The *canonical* copy is the one where the face is the lower
+face of a cell of the block; the other copy (the upper side of the block below) is kept equal
+by a copy row of the ghost table, as are the faces outside the own set (ghosts):
+
+- on the level (a neighbour block, a periodic image): a copy of the canonical face;
+- off the level (coarse-fine), one or two layers straight across a block side: a quadratic
+  (cubic) along the side's normal through the fine faces inside and a coarse value P̃ (the 3×3
+  tangential quadratic of the coarse faces in the nearest coarse plane outside), as
+  `tifish.amr.ghosts` does for cell values (Martin & Colella 2000) and IBAMR's
+  side-centred coarse-fine interpolation does for velocities: for a tangential component the
+  fine nodes are at +½, +3/2 and P̃ at -r/2 fine cells; for the normal component the fine
+  nodes are the face on the side (0) and the next one (+1), P̃ the coarse face at -r;
+- off the level elsewhere (edges, corners): a triquadratic interpolation of the 27 coarse
+  faces of the staggered coarse lattice nearest the fine face (O(h³)).
+
+Coarse values are read from the parent's ghosted block storage (the parent's ghosts are
+filled first, coarse to fine).
+
+Fine faces are authoritative: `face_restriction_table` lists every coarse face the finer
+level covers (its coarse-fine boundary faces included) with the r² fine faces on it, whose
+area mean replaces it, so the coarse divergence next to the fine level sees the fine fluxes.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from tifish.amr.ghosts import GhostTable, NestingError, quadratic_weights
+
+
+def lagrange_weights(nodes: tuple[float, ...], x: np.ndarray) -> np.ndarray:
+    """Weights (…, len(nodes)) of the polynomial through ``nodes`` evaluated at ``x`` (…)."""
+    x = np.asarray(x, dtype=np.float64)
+    out = []
+    for i, xi in enumerate(nodes):
+        w = np.ones_like(x)
+        for j, xj in enumerate(nodes):
+            if j != i:
+                w = w * (x - xj) / (xi - xj)
+        out.append(w)
+    return np.stack(out, -1)
+from tifish.amr.layout import LevelLayout
+
+
+def _periodic_only(level: LevelLayout) -> None:
+    if not all(level.periodic):
+        raise NotImplementedError("refined velocity ghosts: walls, inflow and outflow are "
+                                  "not built yet (periodic boxes only)")
+
+
+def face_dims(level: LevelLayout, axis: int) -> tuple[int, int, int]:
+    """Ghosted extents of one block's array of component ``axis``."""
+    return tuple(level.n + (1 if a == axis else 0) for a in range(3))
+
+
+def face_strides(level: LevelLayout, axis: int) -> tuple[int, int, int, int]:
+    """(block stride, i, j, k strides) of component ``axis``'s flat array."""
+    d = face_dims(level, axis)
+    return d[0] * d[1] * d[2], d[1] * d[2], d[2], 1
+
+
+def face_size(level: LevelLayout, axis: int) -> int:
+    return max(level.n_blocks * face_strides(level, axis)[0], 1)
+
+
+def face_flat(level: LevelLayout, slot: np.ndarray, loc: np.ndarray, axis: int) -> np.ndarray:
+    """Flat index of ghosted face coordinates ``loc`` (…, 3) in ``slot`` (…)."""
+    bs, s0, s1, s2 = face_strides(level, axis)
+    loc = np.asarray(loc, dtype=np.int64)
+    return (np.asarray(slot, dtype=np.int64) * bs + loc[..., 0] * s0 + loc[..., 1] * s1
+            + loc[..., 2] * s2)
+
+
+def canonical_face(level: LevelLayout, F: np.ndarray, axis: int) -> np.ndarray:
+    """Flat index of the canonical copy of global faces F (…, 3) (wrapped into the box);
+    -1 where the level holds no copy."""
+    e = np.zeros(3, dtype=np.int64)
+    e[axis] = 1
+    F = level.wrap(F)
+    s1 = level.slot_of_block(F // level.block)
+    l1 = F - (F // level.block) * level.block + level.ghost
+    first = np.where(s1 >= 0, face_flat(level, np.maximum(s1, 0), l1, axis), -1)
+    below = level.wrap(F - e)
+    slot = level.slot_of_block(below // level.block)
+    loc = below - (below // level.block) * level.block + level.ghost + e
+    second = np.where(slot >= 0, face_flat(level, np.maximum(slot, 0), loc, axis), -1)
+    return np.where(first >= 0, first, second)
+
+
+def own_mask(level: LevelLayout, axis: int) -> np.ndarray:
+    """Bool over one block's ghosted face slots (face_dims order): the block's own faces."""
+    g, B = level.ghost, level.block
+    loc = np.stack(np.meshgrid(*[np.arange(d) for d in face_dims(level, axis)],
+                               indexing="ij"), -1).reshape(-1, 3)
+    own = np.ones(len(loc), dtype=bool)
+    for a in range(3):
+        hi = g + B if a == axis else g + B - 1
+        own &= (loc[:, a] >= g) & (loc[:, a] <= hi)
+    return own
+
+
+def build_face_ghost_table(level: LevelLayout, parent: LevelLayout | None, ratio: int,
+                           axis: int) -> GhostTable:
+    """Copy rows for ghost faces and non-canonical own faces, interpolation rows for
+    coarse-fine ghost faces (see the module docstring)."""
+    _periodic_only(level)
+    g, B = level.ghost, level.block
+    loc_all = np.stack(np.meshgrid(*[np.arange(d) for d in face_dims(level, axis)],
+                                   indexing="ij"), -1).reshape(-1, 3)
+    own = own_mask(level, axis)
+    upper = own & (loc_all[:, axis] == g + B)
+    pick = ~own | upper
+    off = loc_all[pick]
+    nb, m = level.n_blocks, len(off)
+    slot = np.repeat(np.arange(nb), m)
+    loc = np.tile(off, (nb, 1))
+    F = level.blocks[slot] * B + loc - g
+    dst = face_flat(level, slot, loc, axis)
+    src = canonical_face(level, F, axis)
+    is_upper = np.tile(upper[pick], nb)
+    # an upper own face is its own canonical copy when no block lies above it
+    keep = ~(is_upper & ((src < 0) | (src == dst)))
+    dst, src, F, slot, is_upper = dst[keep], src[keep], F[keep], slot[keep], is_upper[keep]
+    hit = src >= 0
+    rows = [dst[hit]]
+    cnt = [np.ones(hit.sum(), dtype=np.int64)]
+    srcs = [src[hit]]
+    pars = [np.zeros(hit.sum(), dtype=np.int64)]
+    ws = [np.ones(hit.sum())]
+    miss = np.nonzero(~hit)[0]
+    if len(miss):
+        if parent is None:
+            raise NestingError("level 0 must cover the box")
+        lo = np.full(3, g)
+        hi = np.where(np.arange(3) == axis, g + B, g + B - 1)
+        lm = F[miss] - level.blocks[slot[miss]] * B + g
+        dist = np.maximum(lo - lm, 0) + np.maximum(lm - hi, 0)
+        straight = (np.count_nonzero(dist, axis=1) == 1)
+        for part, fn in ((miss[straight], _normal_rows), (miss[~straight], _corner_rows)):
+            if len(part):
+                r_, c_, s_, w_ = fn(level, parent, ratio, axis, F[part], slot[part],
+                                    dst[part])
+                rows.append(r_)
+                cnt.append(c_)
+                srcs.append(s_)
+                pars.append(np.ones(len(s_), dtype=np.int64) if fn is _corner_rows else
+                            np.tile(np.r_[np.ones(len(TANGENTIAL) ** 2, dtype=np.int64),
+                                          0, 0, 0], len(r_)))
+                ws.append(w_)
+    count = np.concatenate(cnt)
+    return GhostTable(np.concatenate(rows), np.concatenate([[0], np.cumsum(count)]),
+                      np.concatenate(srcs), np.concatenate(pars), np.concatenate(ws))
+
+
+def _parent_origin(parent: LevelLayout, Cu: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(parent slot, unwrapped global index of its ghosted (0, 0, 0)) of the parent block
+    holding coarse cells Cu (…, 3), given unwrapped."""
+    Cw = parent.wrap(Cu)
+    ps = parent.slot_of_block(Cw // parent.block)
+    if np.any(ps < 0):
+        raise NestingError("a coarse-fine ghost face lies outside the coarser level")
+    return ps, Cu - Cw + parent.blocks[ps] * parent.block - parent.ghost
+
+
+def _parent_faces(parent, axis, ps, origin, nodes):
+    """Flat indices in the parent's storage of unwrapped coarse face nodes (…, 3)."""
+    lc = nodes - origin
+    hi = np.asarray(face_dims(parent, axis))
+    if lc.min() < 0 or np.any(lc >= hi):
+        raise NestingError("a coarse-fine ghost face reaches beyond the coarser level's "
+                           "ghost layer")
+    return face_flat(parent, ps, lc, axis)
+
+
+# coarse nodes of the tangential interpolation: quadratic (O(H³)). A quartic (O(H⁵)) was
+# measured on amr-tgv and changed its error by under 3 %: the error there does not come
+# from this interpolation.
+TANGENTIAL = (-1.0, 0.0, 1.0)
+
+
+def _lattice(F: np.ndarray, r: int, axis: int) -> np.ndarray:
+    """Positions of fine faces F (…, 3) in the coarse face lattice's index space."""
+    X = (F + 0.5) / r - 0.5
+    X[..., axis] = F[..., axis] / r
+    return X
+
+
+def _corner_rows(level, parent, r, axis, F, slot, dst):
+    """Triquadratic rows (27 coarse faces) for ghost faces off the level."""
+    X = _lattice(F, r, axis)
+    c = np.floor(X + 0.5).astype(np.int64)
+    xi = X - c
+    ps, origin = _parent_origin(parent, np.floor_divide(F, r))
+    q = [quadratic_weights(xi[:, a]) for a in range(3)]
+    idx, wts = [], []
+    for d in np.ndindex(3, 3, 3):
+        idx.append(_parent_faces(parent, axis, ps, origin, c + (np.asarray(d) - 1)[None, :]))
+        wts.append(q[0][:, d[0]] * q[1][:, d[1]] * q[2][:, d[2]])
+    return (dst, np.full(len(dst), 27, dtype=np.int64), np.stack(idx, 1).reshape(-1),
+            np.stack(wts, 1).reshape(-1))
+
+
+def _normal_rows(level, parent, r, axis, F, slot, dst):
+    """Rows for ghost faces straight across a block side: 9 coarse faces (P̃) and 2 fine."""
+    B, g = level.block, level.ghost
+    lm = F - level.blocks[slot] * B + g
+    lo = np.full(3, g)
+    hi = np.where(np.arange(3) == axis, g + B, g + B - 1)
+    below = np.maximum(lo - lm, 0)
+    above = np.maximum(lm - hi, 0)
+    a = np.argmax(below + above, axis=1)
+    m = np.arange(len(F))
+    sigma = np.where(above[m, a] > 0, 1, -1)
+    d = (below + above)[m, a]                        # ghost layer: 1 or 2
+    e = np.eye(3, dtype=np.int64)[a] * sigma[:, None]
+    normal = a == axis
+    # the block side's plane along a, in fine cell-boundary units
+    plane = level.blocks[slot][m, a] * B + np.where(sigma > 0, B, 0)
+    # fine nodes (distance inside the side) and the ghost's position, fine units from the side
+    # fine nodes inside the side: the first (the side face itself for the normal
+    # component) and the next two
+    f1 = lm - e * d[:, None]
+    fine = [f1, f1 - e, f1 - 2 * e]
+    x_g = np.where(normal, -d, 0.5 - d).astype(np.float64)
+    w = np.where(normal[:, None], lagrange_weights((-float(r), 0.0, 1.0, 2.0), x_g),
+                 lagrange_weights((-r / 2.0, 0.5, 1.5, 2.5), x_g))
+    # the coarse plane outside: a coarse face (normal component) or coarse cell centres
+    Cu = np.floor_divide(F, r)
+    Cu[m, a] = np.where(sigma > 0, plane // r, plane // r - 1)
+    ps, origin = _parent_origin(parent, Cu)
+    X = _lattice(F, r, axis)
+    c = np.floor(X + 0.5).astype(np.int64)
+    xi = X - c
+    c[m, a] = np.where(normal, plane // r + sigma, Cu[m, a])
+    t1, t2 = (a + 1) % 3, (a + 2) % 3
+    q1 = lagrange_weights(TANGENTIAL, xi[m, t1])
+    q2 = lagrange_weights(TANGENTIAL, xi[m, t2])
+    idx, wts = [], []
+    for i1, d1 in enumerate(TANGENTIAL):
+        for i2, d2 in enumerate(TANGENTIAL):
+            node = c.copy()
+            node[m, t1] += int(d1)
+            node[m, t2] += int(d2)
+            idx.append(_parent_faces(parent, axis, ps, origin, node))
+            wts.append(w[:, 0] * q1[:, i1] * q2[:, i2])
+    idx += [face_flat(level, slot, f, axis) for f in fine]
+    wts += [w[:, 1], w[:, 2], w[:, 3]]
+    return (dst, np.full(len(dst), len(idx), dtype=np.int64), np.stack(idx, 1).reshape(-1),
+            np.stack(wts, 1).reshape(-1))
+
+
+def face_restriction_table(child: LevelLayout, parent: LevelLayout, ratio: int, axis: int
+                           ) -> tuple[np.ndarray, np.ndarray]:
+    """(parent canonical flat (M,), child flat (M, r²)): every coarse face of the parent
+    that the child covers and the fine faces on it."""
+    r, B, g = ratio, child.block, child.ghost
+    nbc = B // r
+    span = [np.arange(nbc + 1) if a == axis else np.arange(nbc) for a in range(3)]
+    qc = np.stack(np.meshgrid(*span, indexing="ij"), -1).reshape(-1, 3)
+    tr = [np.arange(1) if a == axis else np.arange(r) for a in range(3)]
+    qf = np.stack(np.meshgrid(*tr, indexing="ij"), -1).reshape(-1, 3)
+    nb = child.n_blocks
+    slot = np.repeat(np.arange(nb), len(qc))
+    Fc = child.blocks[slot] * nbc + np.tile(qc, (nb, 1))
+    pflat = canonical_face(parent, Fc, axis)
+    if np.any(pflat < 0):
+        raise NestingError("a fine block's faces lie outside the coarser level")
+    local = (np.tile(qc, (nb, 1)) * r)[:, None, :] + qf[None] + g
+    cflat = face_flat(child, slot[:, None], local, axis)
+    # a coarse face on a side shared by two fine blocks appears twice: keep one
+    _, first = np.unique(pflat, return_index=True)
+    return pflat[first], cflat[first]

@@ -1,0 +1,219 @@
+"""Incompressible flow over a refined hierarchy: the projection time step on every level.
+
+One step (t^n → t^n + dt), one dt for all levels (no subcycling), as the uniform
+`tifish.flow.solver.FlowSolver` does it:
+
+1. predict   u* = u^n + dt [(1 + r/2) H^n - (r/2) H^{n-1}] - dt ∇p^n / ρ on every level's
+             own faces, H = -∇·(u u) + ν∇²u with ghost faces from the same level or, at a
+             coarse-fine boundary, interpolated from the coarser level;
+2. force     the forcing hook (the immersed boundary acts on the finest level);
+3. project   fine faces restricted onto the coarse faces they cover (fine faces are
+             authoritative), ∇²ψ = ∇·u* on the composite grid (`CompositePoisson`);
+4. correct   u^{n+1} = u* - ∇ψ (fine faces at coarse-fine boundaries with the quadratic
+             ghosts of the composite operator, so the composite divergence vanishes to the
+             solver's tolerance), then restricted again; p^{n+1} = p^n + ρ ψ / dt.
+
+Periodic boxes only for now (walls, inflow and outflow ghosts for velocities are not built).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import taichi as ti
+
+from tifish.amr import device
+from tifish.amr.face_ghosts import (build_face_ghost_table, face_dims, face_flat, face_size,
+                                    face_strides, face_restriction_table)
+from tifish.amr.hierarchy import Hierarchy
+from tifish.amr.poisson import CompositePoisson
+from tifish.kernels import amr as K
+from tifish.kernels import amr_flow as KF
+
+
+class LevelFlow:
+    """The flow arrays of one level: face velocities ``u[c]``, their H history ``H[c][0|1]``,
+    pressure ``p``, the projection's ψ and divergence; the strides ``lay`` and face tables."""
+
+    def __init__(self, layout, dtype):
+        self.layout = layout
+        self.u = [device.real_array(np.zeros(face_size(layout, c)), dtype) for c in range(3)]
+        self.H = [[device.real_array(np.zeros(face_size(layout, c)), dtype) for _ in range(2)]
+                  for c in range(3)]
+        n = layout.n
+        rows = [(n ** 3, n * n, n, 1)] + [face_strides(layout, c) for c in range(3)]
+        self.lay = device.index_array(np.asarray(rows))
+        self.ghosts = [None] * 3
+        self.restrict = [None] * 3
+
+
+class AMRFlow:
+    """Projection solver on ``hierarchy`` (periodic). density: kg/m³; viscosity: Pa s;
+    tolerance: the composite Poisson solve's relative residual."""
+
+    def __init__(self, hierarchy: Hierarchy, dtype, density: float, viscosity: float,
+                 tolerance: float = 1e-10):
+        self.hier = hierarchy
+        self.dtype = dtype
+        self.density = float(density)
+        self.nu = float(viscosity) / self.density
+        self.tolerance = float(tolerance)
+        self.poisson = CompositePoisson(hierarchy, dtype)
+        self.levels = [LevelFlow(lay, dtype) for lay in hierarchy.levels]
+        r = hierarchy.refine_ratio
+        for l, lf in enumerate(self.levels):
+            parent = hierarchy.levels[l - 1] if l else None
+            for c in range(3):
+                lf.ghosts[c] = device.DeviceGhosts(
+                    build_face_ghost_table(lf.layout, parent, r, c), dtype)
+                if l:
+                    pf, cf = face_restriction_table(lf.layout, parent, r, c)
+                    lf.restrict[c] = (device.index_array(pf), device.index_array(cf))
+        self.p = self.poisson.new_vector()
+        self.psi = self.poisson.new_vector()
+        self.div = self.poisson.new_vector()
+        self.slot = 0
+        self.time = 0.0
+        self.step_count = 0
+        self.dt_prev: float | None = None
+        self.forcings: list = []
+        self.last_iterations = 0
+
+    # --- the time step ---------------------------------------------------------------
+    def step(self, dt: float) -> None:
+        """Advance by ``dt`` seconds: predict, force, project, correct."""
+        self.predict(dt)
+        for forcing in self.forcings:
+            forcing.apply(self, dt)
+        self.project(dt)
+        self.time += dt
+        self.step_count += 1
+        self.dt_prev = dt
+
+    def predict(self, dt: float) -> None:
+        """u ← u* on every level (AB2 convection-diffusion, lagged pressure gradient)."""
+        self.synchronise_velocity()
+        self.poisson.synchronise(self.p)
+        first = self.dt_prev is None
+        ratio = 0.0 if first else dt / self.dt_prev
+        new = 1 - self.slot
+        for lf in self.levels:
+            lay = lf.layout
+            nb, B, g = lay.n_blocks, lay.block, lay.ghost
+            for c in range(3):
+                KF.momentum_rhs(lf.u[c], lf.u[(c + 1) % 3], lf.u[(c + 2) % 3], lf.H[c][new],
+                                lf.lay, c, nb, B, g, 1.0 / lay.h, self.nu)
+        for l, lf in enumerate(self.levels):
+            lay = lf.layout
+            nb, B, g = lay.n_blocks, lay.block, lay.ghost
+            for c in range(3):
+                KF.ab2_update(lf.u[c], lf.H[c][new], lf.H[c][1 - new], self.p[l], lf.lay, c,
+                              nb, B, g, dt * (1.0 + 0.5 * ratio), dt * 0.5 * ratio,
+                              dt / (self.density * lay.h))
+        self.slot = new
+
+    def project(self, dt: float | None) -> None:
+        """Make the composite velocity divergence free; with ``dt``, p += ρ ψ / dt."""
+        self.divergence(self.div)
+        self.last_residual = self.poisson.solve(self.div, self.psi, rtol=self.tolerance,
+                                                max_iterations=60)
+        self.last_iterations = self.poisson.last_iterations
+        for lf, psi in zip(self.levels, self.psi):
+            lay = lf.layout
+            for c in range(3):
+                KF.correct(lf.u[c], psi, lf.lay, c, lay.n_blocks, lay.block, lay.ghost,
+                           1.0 / lay.h)
+        if dt is not None:
+            self.poisson.axpby(self.p, self.psi, self.p, 1.0, self.density / dt)
+        else:
+            for x in self.psi:
+                x.fill(0)
+        self.synchronise_velocity()
+
+    # --- composite-grid operations -----------------------------------------------------
+    def synchronise_velocity(self) -> None:
+        """Coarse faces under finer levels ← the mean of their fine faces (finest first),
+        then every level's ghost and duplicate faces (coarsest first)."""
+        for l in range(self.hier.n_levels - 1, 0, -1):
+            fine, crs = self.levels[l], self.levels[l - 1]
+            for c in range(3):
+                pf, cf = fine.restrict[c]
+                K.restrict_mean(fine.u[c], crs.u[c], pf, cf)
+        for l, lf in enumerate(self.levels):
+            for c in range(3):
+                t = lf.ghosts[c]
+                if not t.empty:
+                    parent = self.levels[l - 1].u[c] if l else lf.u[c]
+                    K.ghost_fill(lf.u[c], parent, t.rows, t.ptr, t.src, t.from_parent,
+                                 t.weight, 1.0)
+
+    def divergence(self, out: list) -> None:
+        """out = ∇·u on every level's interior cells (after `synchronise_velocity`, the
+        composite divergence: coarse cells beside finer ones see the fine fluxes)."""
+        self.synchronise_velocity()
+        for lf, o in zip(self.levels, out):
+            lay = lf.layout
+            KF.divergence(*lf.u, o, lf.lay, lay.n_blocks, lay.block, lay.ghost, 1.0 / lay.h)
+
+    def max_divergence(self) -> float:
+        """max |∇·u| (1/s) over the composite grid's cells."""
+        self.divergence(self.div)
+        out = 0.0
+        for l, (lay, o) in enumerate(zip(self.hier.levels, self.div)):
+            part = self.poisson._partial[l]
+            KF.block_max_abs(o, self.poisson.masks[l], part, lay.n_blocks, lay.block, lay.n,
+                             lay.ghost)
+            out = max(out, float(np.max(part.to_numpy()[:lay.n_blocks])))
+        return out
+
+    # --- NumPy access ------------------------------------------------------------------
+    def own_faces(self, l: int, c: int) -> tuple[np.ndarray, np.ndarray]:
+        """(flat indices, positions (m, 3)) of the lower faces of level l's interior cells
+        (component c): each face of the level once, the top sides of the level aside."""
+        lay = self.hier.levels[l]
+        _, G = lay.interior_cells()
+        slot = np.repeat(np.arange(lay.n_blocks), lay.block ** 3)
+        loc = G - lay.blocks[slot] * lay.block + lay.ghost
+        pos = self.hier.origin + (G + 0.5) * lay.h
+        pos[:, c] -= 0.5 * lay.h
+        return face_flat(lay, slot, loc, c), pos
+
+    def set_velocity(self, fn) -> None:
+        """Face velocities from ``fn(points (m, 3), c, h) -> (m,)`` (m/s) on every level: the
+        mean velocity over each face of edge h centred at the points (a finite-volume field:
+        exact face means of a solenoidal field have zero divergence in every cell, composite
+        ones included)."""
+        np_t = np.float32 if self.dtype == ti.f32 else np.float64
+        for l, lf in enumerate(self.levels):
+            lay = lf.layout
+            for c in range(3):
+                d = face_dims(lay, c)
+                loc = np.stack(np.meshgrid(*[np.arange(k) for k in d], indexing="ij"),
+                               -1).reshape(-1, 3)
+                arr = np.zeros(face_size(lay, c))
+                for s in range(lay.n_blocks):
+                    F = lay.blocks[s] * lay.block + loc - lay.ghost
+                    pos = self.hier.origin + (F + 0.5) * lay.h
+                    pos[:, c] -= 0.5 * lay.h
+                    arr[face_flat(lay, s, loc, c)] = fn(pos, c, lay.h)
+                lf.u[c].from_numpy(arr.astype(np_t))
+        self.synchronise_velocity()
+
+    def velocity_error(self, fn) -> tuple[float, float]:
+        """(√Σ |u - fn|² h³, √Σ |fn|² h³) over the composite grid's cell faces (fn as in
+        `set_velocity`)."""
+        num = den = 0.0
+        r = self.hier.refine_ratio
+        for l, lf in enumerate(self.levels):
+            lay = lf.layout
+            _, G = lay.interior_cells()
+            valid = np.ones(len(G), dtype=bool)
+            if l + 1 < self.hier.n_levels:
+                valid = ~self.hier.levels[l + 1].covers(G * r)
+            for c in range(3):
+                flat, pos = self.own_faces(l, c)
+                got = lf.u[c].to_numpy().astype(np.float64)[flat][valid]
+                want = fn(pos[valid], c, lay.h)
+                num += float(np.sum((got - want) ** 2)) * lay.h ** 3
+                den += float(np.sum(want ** 2)) * lay.h ** 3
+        return math.sqrt(num), math.sqrt(den)

@@ -1,0 +1,123 @@
+"""Flow kernels on block-pool levels: divergence, pressure-gradient correction, the momentum
+right-hand side (conservative QUICK convection and the viscous term) and the AB2 update.
+
+Arrays: a cell array (`tifish.amr.layout`) and three face arrays (`tifish.amr.face_ghosts`),
+each with its own strides, passed as ``lay`` (int32 (4, 4): row 0 the cells', rows 1-3 the
+faces' (block, i, j, k) strides). Ghosts are filled before every kernel here, so the loops
+read straight through (no boundary branches); the component is a runtime argument, so each
+kernel compiles once per precision.
+"""
+import taichi as ti
+
+from tifish.kernels.advection import quick
+
+nd = ti.types.ndarray()
+
+
+@ti.func
+def at(lay: ti.template(), row, s, i, j, k):
+    return s * lay[row, 0] + i * lay[row, 1] + j * lay[row, 2] + k * lay[row, 3]
+
+
+@ti.func
+def unit(c):
+    """The unit vector along runtime axis c (no dynamic indexing of local vectors)."""
+    return ti.Vector([ti.select(c == 0, 1, 0), ti.select(c == 1, 1, 0),
+                      ti.select(c == 2, 1, 0)])
+
+
+@ti.func
+def own_face(c, i0, j0, k0, B):
+    """(i0, j0, k0) ∈ [0, B]³ is an own face of component c: B+1 planes along c, B across."""
+    return ((i0 < B) | (c == 0)) & ((j0 < B) | (c == 1)) & ((k0 < B) | (c == 2))
+
+
+@ti.kernel
+def divergence(u0: nd, u1: nd, u2: nd, out: nd, lay: nd, nb: ti.i32, B: ti.i32, g: ti.i32,
+               inv_h: float):
+    """out = ∇·u at every interior cell, 1/s."""
+    for s, i0, j0, k0 in ti.ndrange(nb, B, B, B):
+        i, j, k = i0 + g, j0 + g, k0 + g
+        d = (u0[at(lay, 1, s, i + 1, j, k)] - u0[at(lay, 1, s, i, j, k)]
+             + u1[at(lay, 2, s, i, j + 1, k)] - u1[at(lay, 2, s, i, j, k)]
+             + u2[at(lay, 3, s, i, j, k + 1)] - u2[at(lay, 3, s, i, j, k)])
+        out[at(lay, 0, s, i, j, k)] = d * inv_h
+
+
+@ti.kernel
+def correct(f: nd, phi: nd, lay: nd, c: ti.i32, nb: ti.i32, B: ti.i32, g: ti.i32,
+            coef: float):
+    """f -= coef (φ[cell above] - φ[cell below]) on the own faces of component c."""
+    e = unit(c)
+    for s, i0, j0, k0 in ti.ndrange(nb, B + 1, B + 1, B + 1):
+        if own_face(c, i0, j0, k0, B):
+            i, j, k = i0 + g, j0 + g, k0 + g
+            up = phi[at(lay, 0, s, i, j, k)]
+            dn = phi[at(lay, 0, s, i - e[0], j - e[1], k - e[2])]
+            f[at(lay, 1 + c, s, i, j, k)] -= coef * (up - dn)
+
+
+@ti.kernel
+def momentum_rhs(f: nd, g1: nd, g2: nd, H: nd, lay: nd, c: ti.i32, nb: ti.i32, B: ti.i32,
+                 g: ti.i32, inv_h: float, nu: float):
+    """H = -∇·(u u_c) + ν∇²u_c (m/s²) on the own faces of component c; f = u_c, g1 and g2
+    the components c+1 and c+2 (mod 3). The same discretisation as the uniform solver's
+    `advection.rhs_at`: central advecting velocities, QUICK face values."""
+    rc = 1 + c
+    ec = unit(c)
+    for s, i0, j0, k0 in ti.ndrange(nb, B + 1, B + 1, B + 1):
+        if own_face(c, i0, j0, k0, B):
+            i, j, k = i0 + g, j0 + g, k0 + g
+            base = at(lay, rc, s, i, j, k)
+            fc = f[base]
+            conv = fc * 0.0
+            lap = fc * 0.0
+            for t in ti.static(range(3)):
+                a = (c + t) % 3
+                sa = lay[rc, 1 + a]
+                fm1 = f[base - sa]
+                fp1 = f[base + sa]
+                fm2 = f[base - 2 * sa]
+                fp2 = f[base + 2 * sa]
+                al = fc * 0.0
+                au = fc * 0.0
+                if ti.static(t == 0):
+                    al = 0.5 * (fm1 + fc)
+                    au = 0.5 * (fc + fp1)
+                else:
+                    gr = 1 + a
+                    lo = at(lay, gr, s, i - ec[0], j - ec[1], k - ec[2])
+                    mid = at(lay, gr, s, i, j, k)
+                    ga = ti.static(g1 if t == 1 else g2)
+                    sg = lay[gr, 1 + a]
+                    al = 0.5 * (ga[lo] + ga[mid])
+                    au = 0.5 * (ga[lo + sg] + ga[mid + sg])
+                conv += au * quick(fm1, fc, fp1, fp2, au) - al * quick(fm2, fm1, fc, fp1, al)
+                lap += fp1 + fm1 - 2.0 * fc
+            H[base] = (nu * inv_h * lap - conv) * inv_h
+
+
+@ti.kernel
+def ab2_update(f: nd, h_new: nd, h_old: nd, p: nd, lay: nd, c: ti.i32, nb: ti.i32,
+               B: ti.i32, g: ti.i32, a_new: float, a_old: float, g_p: float):
+    """f += a_new H_new - a_old H_old - g_p (p[above] - p[below]) on the own faces of c."""
+    e = unit(c)
+    for s, i0, j0, k0 in ti.ndrange(nb, B + 1, B + 1, B + 1):
+        if own_face(c, i0, j0, k0, B):
+            i, j, k = i0 + g, j0 + g, k0 + g
+            idx = at(lay, 1 + c, s, i, j, k)
+            dp = p[at(lay, 0, s, i, j, k)] - p[at(lay, 0, s, i - e[0], j - e[1], k - e[2])]
+            f[idx] += a_new * h_new[idx] - a_old * h_old[idx] - g_p * dp
+
+
+@ti.kernel
+def block_max_abs(x: nd, mask: nd, partial: nd, nb: ti.i32, B: ti.i32, n: ti.i32,
+                  g: ti.i32):
+    """partial[s] = max |x| over the interior cells of block s where mask ≠ 0."""
+    for s in range(nb):
+        m = ti.cast(0.0, ti.f64)
+        for i, j, k in ti.ndrange(B, B, B):
+            idx = ((s * n + i + g) * n + j + g) * n + k + g
+            if mask[idx] != 0:
+                m = ti.max(m, ti.abs(ti.cast(x[idx], ti.f64)))
+        partial[s] = m
