@@ -18,6 +18,9 @@ Periodic boxes only for now (walls, inflow and outflow ghosts for velocities are
 from __future__ import annotations
 
 import math
+import time
+from collections import defaultdict
+from contextlib import contextmanager
 
 import numpy as np
 import taichi as ti
@@ -49,15 +52,17 @@ class LevelFlow:
 
 class AMRFlow:
     """Projection solver on ``hierarchy`` (periodic). density: kg/m³; viscosity: Pa s;
-    tolerance: the composite Poisson solve's relative residual."""
+    tolerance: the composite Poisson solve's relative residual, or, with ``velocity_scale``
+    U (m/s), the uniform solver's criterion: rms(h_f ∇·u) ≤ tolerance · U."""
 
     def __init__(self, hierarchy: Hierarchy, dtype, density: float, viscosity: float,
-                 tolerance: float = 1e-10):
+                 tolerance: float = 1e-10, velocity_scale: float | None = None):
         self.hier = hierarchy
         self.dtype = dtype
         self.density = float(density)
         self.nu = float(viscosity) / self.density
         self.tolerance = float(tolerance)
+        self.velocity_scale = velocity_scale
         self.poisson = CompositePoisson(hierarchy, dtype)
         self.levels = [LevelFlow(lay, dtype) for lay in hierarchy.levels]
         r = hierarchy.refine_ratio
@@ -78,13 +83,27 @@ class AMRFlow:
         self.dt_prev: float | None = None
         self.forcings: list = []
         self.last_iterations = 0
+        self.profile = False             # time the phases (with a sync around each)
+        self.timings: dict = defaultdict(float)
+
+    @contextmanager
+    def _phase(self, name: str):
+        if not self.profile:
+            yield
+            return
+        ti.sync()
+        t = time.perf_counter()
+        yield
+        ti.sync()
+        self.timings[name] += time.perf_counter() - t
 
     # --- the time step ---------------------------------------------------------------
     def step(self, dt: float) -> None:
         """Advance by ``dt`` seconds: predict, force, project, correct."""
         self.predict(dt)
-        for forcing in self.forcings:
-            forcing.apply(self, dt)
+        with self._phase("forcing"):
+            for forcing in self.forcings:
+                forcing.apply(self, dt)
         self.project(dt)
         self.time += dt
         self.step_count += 1
@@ -92,11 +111,17 @@ class AMRFlow:
 
     def predict(self, dt: float) -> None:
         """u ← u* on every level (AB2 convection-diffusion, lagged pressure gradient)."""
-        self.synchronise_velocity()
-        self.poisson.synchronise(self.p)
+        with self._phase("ghosts"):
+            self.synchronise_velocity()
+            self.poisson.synchronise(self.p)
         first = self.dt_prev is None
         ratio = 0.0 if first else dt / self.dt_prev
         new = 1 - self.slot
+        with self._phase("momentum"):
+            self._momentum(dt, ratio, new)
+        self.slot = new
+
+    def _momentum(self, dt: float, ratio: float, new: int) -> None:
         for lf in self.levels:
             lay = lf.layout
             nb, B, g = lay.n_blocks, lay.block, lay.ghost
@@ -110,13 +135,21 @@ class AMRFlow:
                 KF.ab2_update(lf.u[c], lf.H[c][new], lf.H[c][1 - new], self.p[l], lf.lay, c,
                               nb, B, g, dt * (1.0 + 0.5 * ratio), dt * 0.5 * ratio,
                               dt / (self.density * lay.h))
-        self.slot = new
 
     def project(self, dt: float | None) -> None:
         """Make the composite velocity divergence free; with ``dt``, p += ρ ψ / dt."""
-        self.divergence(self.div)
-        self.last_residual = self.poisson.solve(self.div, self.psi, rtol=self.tolerance,
-                                                max_iterations=60)
+        with self._phase("ghosts"):
+            self.synchronise_velocity()
+        with self._phase("divergence"):
+            self._divergence(self.div)
+        with self._phase("solve"):
+            rtol, atol = self.tolerance, 0.0
+            if self.velocity_scale is not None and dt is not None:
+                rtol = 0.0
+                atol = (self.tolerance * self.velocity_scale / self.hier.finest.h
+                        * math.sqrt(self.poisson.volume))
+            self.last_residual = self.poisson.solve(self.div, self.psi, rtol=rtol, atol=atol,
+                                                    max_iterations=60)
         self.last_iterations = self.poisson.last_iterations
         for lf, psi in zip(self.levels, self.psi):
             lay = lf.layout
@@ -128,7 +161,8 @@ class AMRFlow:
         else:
             for x in self.psi:
                 x.fill(0)
-        self.synchronise_velocity()
+        with self._phase("ghosts"):
+            self.synchronise_velocity()
 
     # --- composite-grid operations -----------------------------------------------------
     def synchronise_velocity(self) -> None:
@@ -151,6 +185,9 @@ class AMRFlow:
         """out = ∇·u on every level's interior cells (after `synchronise_velocity`, the
         composite divergence: coarse cells beside finer ones see the fine fluxes)."""
         self.synchronise_velocity()
+        self._divergence(out)
+
+    def _divergence(self, out: list) -> None:
         for lf, o in zip(self.levels, out):
             lay = lf.layout
             KF.divergence(*lf.u, o, lf.lay, lay.n_blocks, lay.block, lay.ghost, 1.0 / lay.h)
