@@ -56,20 +56,33 @@ def quadratic_weights(xi: np.ndarray) -> np.ndarray:
     return np.stack([0.5 * xi * (xi - 1.0), 1.0 - xi * xi, 0.5 * xi * (xi + 1.0)], -1)
 
 
-def normal_weights(ratio: int) -> tuple[float, float, float]:
-    """Weights of (P̃, p₁, p₂) at the ghost: the quadratic through -r/2, +½, +3/2 (fine
-    cells from the coarse-fine face) evaluated at -½."""
-    nodes = (-ratio / 2.0, 0.5, 1.5)
-    x = -0.5
-    w = []
+# Nodes of the coarse-fine interpolation: tangential (coarse cells around the one holding the
+# ghost) and normal (fine cells inside, from the face, in fine cells). Measured on amr-tgv's
+# one-step truncation error: a quartic tangential (±2 coarse cells) and cubic normal cut the
+# largest coarse-fine error by 2× and its RMS by 25 %, but need two coarse cells of nesting
+# margin; kept quadratic (the Martin-Colella scheme, O(h) truncation on the coarse-fine set).
+TANGENTIAL = (-1.0, 0.0, 1.0)
+NORMAL = (0.5, 1.5)
+
+
+def lagrange(nodes, x: np.ndarray) -> np.ndarray:
+    """Weights (…, len(nodes)) of the polynomial through ``nodes`` evaluated at ``x``."""
+    x = np.asarray(x, dtype=np.float64)
+    out = []
     for i, xi in enumerate(nodes):
-        num = den = 1.0
+        w = np.ones_like(x)
         for j, xj in enumerate(nodes):
             if j != i:
-                num *= x - xj
-                den *= xi - xj
-        w.append(num / den)
-    return tuple(w)
+                w = w * (x - xj) / (xi - xj)
+        out.append(w)
+    return np.stack(out, -1)
+
+
+def normal_weights(ratio: int, normal=None) -> tuple[float, ...]:
+    """Weights of (P̃, p₁, p₂, …) at the ghost: the polynomial through -r/2 (P̃) and the
+    fine nodes (default `NORMAL`: +½, +3/2; fine cells from the coarse-fine face) at -½."""
+    nodes = (-ratio / 2.0,) + tuple(NORMAL if normal is None else normal)
+    return tuple(float(v) for v in lagrange(nodes, np.asarray(-0.5)))
 
 
 def ghost_offsets(layout: LevelLayout, kind: str) -> np.ndarray:
@@ -141,27 +154,27 @@ def build_ghost_table(level: LevelLayout, parent: LevelLayout | None, ratio: int
             a = np.argmax(np.maximum(g - loc[mf], 0) + np.maximum(loc[mf] - (g + B - 1), 0), 1)
             sigma = np.where(loc[mf, a] >= g + B, 1, -1)
             e = np.eye(3, dtype=np.int64)[a] * sigma[:, None]
-            p1 = level.flat(slot[mf], loc[mf] - e)
-            p2 = level.flat(slot[mf], loc[mf] - 2 * e)
+            fine = [level.flat(slot[mf], loc[mf] - k * e) for k in range(1, 1 + len(NORMAL))]
             Gf = G[mf]
             Cu = np.floor_divide(Gf, r)
             xi = (Gf + 0.5) / r - (Cu + 0.5)
-            wP, w1, w2 = normal_weights(r)
+            wn = normal_weights(r)
             t1 = (a + 1) % 3
             t2 = (a + 2) % 3
-            q1 = quadratic_weights(xi[np.arange(len(mf)), t1])
-            q2 = quadratic_weights(xi[np.arange(len(mf)), t2])
+            m = np.arange(len(mf))
+            q1 = lagrange(TANGENTIAL, xi[m, t1])
+            q2 = lagrange(TANGENTIAL, xi[m, t2])
             cells, wts = [], []
-            for d1 in (-1, 0, 1):
-                for d2 in (-1, 0, 1):
+            for i1, d1 in enumerate(TANGENTIAL):
+                for i2, d2 in enumerate(TANGENTIAL):
                     C = Cu.copy()
-                    C[np.arange(len(mf)), t1] += d1
-                    C[np.arange(len(mf)), t2] += d2
+                    C[m, t1] += int(d1)
+                    C[m, t2] += int(d2)
                     cells.append(_locate_parent(parent, C, "coarse-fine ghost"))
-                    wts.append(wP * q1[:, d1 + 1] * q2[:, d2 + 1])
-            src = np.stack(cells + [p1, p2], 1)
-            w = np.stack(wts + [np.full(len(mf), w1), np.full(len(mf), w2)], 1)
-            par = np.concatenate([np.ones(9, dtype=np.int64), np.zeros(2, dtype=np.int64)])
+                    wts.append(wn[0] * q1[:, i1] * q2[:, i2])
+            src = np.stack(cells + fine, 1)
+            w = np.stack(wts + [np.full(len(mf), wk) for wk in wn[1:]], 1)
+            par = np.r_[np.ones(len(cells), dtype=np.int64), np.zeros(len(fine), dtype=np.int64)]
             add(dst[mf], src, par[None, :], w * sign[mf][:, None])
         mt = miss[~is_face]
         if len(mt):
