@@ -66,7 +66,10 @@ def simulate(n0: int, t_end: float, ratio: int = 4, refined: bool = True,
     boxes = [(lo, hi)] if refined else []
     hier = Hierarchy.from_boxes(cells0, L / n0, boxes, refine_ratio=ratio)
     dtype = real_type()
-    flow = AMRFlow(hier, dtype, DENSITY, NU * DENSITY, tolerance=1e-10)
+    import taichi as ti
+
+    tol = 1e-5 if dtype == ti.f32 else 1e-10       # relative residual: f32 reaches ~1e-6
+    flow = AMRFlow(hier, dtype, DENSITY, NU * DENSITY, tolerance=tol)
     flow.set_velocity(exact(0.0))
     flow.project(None)
     h_f = hier.finest.h
