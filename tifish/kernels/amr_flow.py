@@ -45,7 +45,7 @@ def divergence(u0: nd, u1: nd, u2: nd, out: nd, lay: nd, nb: ti.i32, B: ti.i32, 
 
 
 @ti.kernel
-def correct(f: nd, phi: nd, lay: nd, c: ti.i32, nb: ti.i32, B: ti.i32, g: ti.i32,
+def correct(f: nd, phi: nd, lay: nd, c: ti.template(), nb: ti.i32, B: ti.i32, g: ti.i32,
             coef: float):
     """f -= coef (φ[cell above] - φ[cell below]) on the own faces of component c."""
     e = unit(c)
@@ -58,8 +58,8 @@ def correct(f: nd, phi: nd, lay: nd, c: ti.i32, nb: ti.i32, B: ti.i32, g: ti.i32
 
 
 @ti.kernel
-def momentum_rhs(f: nd, g1: nd, g2: nd, H: nd, lay: nd, c: ti.i32, nb: ti.i32, B: ti.i32,
-                 g: ti.i32, inv_h: float, nu: float):
+def momentum_rhs(f: nd, g1: nd, g2: nd, H: nd, lay: nd, c: ti.template(), nb: ti.i32,
+                 B: ti.i32, g: ti.i32, inv_h: float, nu: float):
     """H = -∇·(u u_c) + ν∇²u_c (m/s²) on the own faces of component c; f = u_c, g1 and g2
     the components c+1 and c+2 (mod 3). The same discretisation as the uniform solver's
     `advection.rhs_at`: central advecting velocities, QUICK face values."""
@@ -73,7 +73,7 @@ def momentum_rhs(f: nd, g1: nd, g2: nd, H: nd, lay: nd, c: ti.i32, nb: ti.i32, B
             conv = fc * 0.0
             lap = fc * 0.0
             for t in ti.static(range(3)):
-                a = (c + t) % 3
+                a = ti.static((c + t) % 3)
                 sa = lay[rc, 1 + a]
                 fm1 = f[base - sa]
                 fp1 = f[base + sa]
@@ -98,7 +98,7 @@ def momentum_rhs(f: nd, g1: nd, g2: nd, H: nd, lay: nd, c: ti.i32, nb: ti.i32, B
 
 
 @ti.kernel
-def ab2_update(f: nd, h_new: nd, h_old: nd, p: nd, lay: nd, c: ti.i32, nb: ti.i32,
+def ab2_update(f: nd, h_new: nd, h_old: nd, p: nd, lay: nd, c: ti.template(), nb: ti.i32,
                B: ti.i32, g: ti.i32, a_new: float, a_old: float, g_p: float):
     """f += a_new H_new - a_old H_old - g_p (p[above] - p[below]) on the own faces of c."""
     e = unit(c)

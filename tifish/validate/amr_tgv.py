@@ -27,7 +27,7 @@ import numpy as np
 
 from tifish.validate.tgv import DENSITY, NU, SPEED, WAVENUMBER
 
-PRESETS = {"quick": {"n0": (16, 32), "time": 0.5},
+PRESETS = {"quick": {"n0": (16, 32), "time": 0.1},
            "full": {"n0": (16, 32, 64), "time": 1.0}}
 BOX = ((0.125, 0.25, 0.0), (0.5, 0.625, 1.0))      # fractions of the box
 COURANT = 0.25
