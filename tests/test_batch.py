@@ -20,7 +20,7 @@ import pytest
 
 from tifish.batch import (output_name, plan_batch, resolved_config, results_key, run_batch,
                           run_key, sequence_sha256)
-from tifish.batch_progress import estimate_time_left
+from tifish.batch.progress import estimate_time_left
 from tifish.io.results import read_results
 
 # Each simulation: 1 ms of swimming (3 output frames) on a coarse grid (ℓ/10 cells).

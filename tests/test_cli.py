@@ -21,7 +21,7 @@ def test_validate_runs_on_the_asked_arch_and_precision():
 
 
 def test_arch_gpu_without_a_gpu_is_one_line_and_exit_2():
-    from tifish import devices
+    from tifish.run import devices
 
     if devices.cuda_devices() or any(d.is_hardware_gpu for d in devices.vulkan_devices()):
         pytest.skip("this machine has a GPU")

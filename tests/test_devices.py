@@ -5,7 +5,7 @@ import subprocess
 
 import pytest
 
-from tifish import devices
+from tifish.run import devices
 
 
 def _vulkaninfo() -> list[tuple[str, str]]:

@@ -33,7 +33,7 @@ def test_init_keeps_standard_output_clean_and_taichi_in_the_debug_log():
             "import tifish; tifish.init('cpu', quiet=True); import taichi")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout == ""
-    assert "[Taichi] Starting on arch=x64" in out.stderr and "DEBUG:tifish.runtime" in out.stderr
+    assert "[Taichi] Starting on arch=x64" in out.stderr and "DEBUG:tifish.run.runtime" in out.stderr
     quiet = subprocess.run([sys.executable, "-c", "import tifish; tifish.init('cpu', quiet=True)"],
                            capture_output=True, text=True, check=True)
     assert quiet.stdout == "" and quiet.stderr == ""
@@ -73,7 +73,7 @@ def test_simulate_prints_one_start_line_before_its_progress(demo_run):
 
 
 def test_auto_never_picks_the_software_vulkan_device(demo_run):
-    from tifish import devices
+    from tifish.run import devices
 
     found = devices.vulkan_devices()
     if not any(d.kind == "CPU" for d in found) or any(d.is_hardware_gpu for d in found) or devices.cuda_devices():

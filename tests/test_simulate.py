@@ -208,9 +208,9 @@ def _one_line_refusal(proc, *words):
 
 def test_resume_refuses_a_checkpoint_of_another_run_in_one_line(setup, clean_run):
     from tifish import __version__
-    from tifish.config import load_preset
+    from tifish.run.config import load_preset
     from tifish.io.digest import file_sha256
-    from tifish.simulate import CHECKPOINT_FORMAT, run_key
+    from tifish.run.simulate import CHECKPOINT_FORMAT, run_key
 
     d, seq, cfg = setup
     out = d / "refused.results.h5"

@@ -7,7 +7,7 @@ import pytest
 
 from tifish.errors import InputError
 from tifish.io.sequence import write_sequence
-from tifish.simulate import prepare
+from tifish.run.simulate import prepare
 
 
 def _cli(*args):

@@ -1,4 +1,4 @@
-"""Snapshots of the flow solver (`tifish.snapshot`): the same entries before and after steps,
+"""Snapshots of the flow solver (`tifish.run.snapshot`): the same entries before and after steps,
 a restored solver continues exactly as the original, a snapshot of another build is refused."""
 import math
 
@@ -36,7 +36,7 @@ def _names(arrays: dict) -> set[str]:
 
 
 def test_entries_do_not_depend_on_whether_a_step_was_taken():
-    from tifish.snapshot import capture
+    from tifish.run.snapshot import capture
 
     s = _solver()
     before = capture({"solver": s})
@@ -57,7 +57,7 @@ def test_a_restored_solver_continues_bit_for_bit():
     """Second method: the uninterrupted solver. A solver given the snapshot after 2 steps
     (or before any) ends the remaining steps with the same fields, to the last bit; the same
     snapshot without its dt_prev (an AB2 first step) ends elsewhere, so the check can fail."""
-    from tifish.snapshot import capture, restore
+    from tifish.run.snapshot import capture, restore
 
     original = _solver()
     at_start = capture({"solver": original})
@@ -81,7 +81,7 @@ def test_a_restored_solver_continues_bit_for_bit():
 
 
 def test_a_snapshot_of_another_build_is_refused_untouched():
-    from tifish.snapshot import SnapshotMismatch, capture, restore
+    from tifish.run.snapshot import SnapshotMismatch, capture, restore
 
     s = _solver()
     s.step(STEPS[0])

@@ -15,7 +15,7 @@ def _cpu():
 
 
 def test_default_thread_count(monkeypatch):
-    from tifish.runtime import cpu_threads_default
+    from tifish.run.runtime import cpu_threads_default
 
     monkeypatch.setenv("TIFISH_CPU_THREADS", "3")
     assert cpu_threads_default() == 3
@@ -54,7 +54,7 @@ def test_small_loops_are_serial_large_ones_parallel():
 def test_reductions_match_numpy_on_both_paths(n):
     import taichi as ti
 
-    from tifish.kernels import poisson, reduce
+    from tifish.kernels import poisson, readback, reduce
     from tifish.kernels.threads import LIGHT, one_thread
 
     assert one_thread((n, n, n), LIGHT / 2) == (n == 8)
@@ -64,7 +64,7 @@ def test_reductions_match_numpy_on_both_paths(n):
     f.from_numpy(a)
     out = ti.field(ti.f64, shape=3)
     poisson.field_stats(f, out)
-    s, s2, _ = reduce.read3(out)
+    s, s2, _ = readback.read3(out)
     assert s == pytest.approx(a.sum(), rel=1e-10, abs=1e-9)
     assert s2 == pytest.approx((a * a).sum(), rel=1e-12)
     assert reduce.max_abs(f) == pytest.approx(np.abs(a).max(), rel=1e-15)

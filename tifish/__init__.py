@@ -17,6 +17,20 @@ os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "False")
 __version__ = "0.1.0"
 
 from tifish.errors import InputError
-from tifish.runtime import init
+from tifish.run.runtime import init
 
-__all__ = ["__version__", "InputError", "init"]
+__all__ = ["__version__", "InputError", "init", "simulate", "batch"]
+
+
+def __getattr__(name: str):
+    """Lazy exports: `tifish.simulate(...)` (the whole pipeline on one seq.h5) and the
+    `tifish.batch` package load NumPy, h5py and their modules only when first used."""
+    if name == "simulate":
+        from tifish.run.simulate import simulate
+
+        return simulate
+    if name == "batch":
+        import importlib
+
+        return importlib.import_module("tifish.batch")
+    raise AttributeError(f"module 'tifish' has no attribute {name!r}")

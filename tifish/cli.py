@@ -12,7 +12,7 @@ import sys
 import click
 
 from tifish.errors import InputError
-from tifish.runtime import ARCHS
+from tifish.run.runtime import ARCHS
 
 
 class _Group(click.Group):
@@ -249,8 +249,8 @@ def dynamics(sequence: str, forces: str, output: str, method: str) -> None:
 def simulate(sequence, output, preset, arch, precision, config_path, resume, quiet, rerun_mode,
              rerun_target, show_points) -> None:
     """Kinematics to bending moments: flow, skin stress, beam, power -> results.h5."""
-    from tifish.run_loop import FlowDiverged
-    from tifish.simulate import simulate as run
+    from tifish.run.loop import FlowDiverged
+    from tifish.run.simulate import simulate as run
 
     rerun = None if rerun_mode is None else (rerun_mode, rerun_target)
     if rerun_mode == "save" and not rerun_target:

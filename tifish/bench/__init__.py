@@ -16,7 +16,7 @@ def run_bench(name: str, quick: bool = False, arch: str | None = None,
     """Run one benchmark and return its figures. arch, precision: `tifish.init`'s, set before
     it runs (None: the bench's own choice; `flow` times both precisions unless one is given)."""
     if arch is not None or precision is not None:
-        from tifish import runtime
+        from tifish.run import runtime
 
         runtime.init(arch=arch or "auto", precision=precision)
     return importlib.import_module(f"tifish.bench.{name}").run(quick=quick)

@@ -48,7 +48,7 @@ def run(quick: bool = False) -> dict:
     import taichi as ti
 
     import tifish
-    from tifish import runtime
+    from tifish.run import runtime
     from tifish.amr.flow import AMRFlow
     from tifish.amr.hierarchy import Hierarchy
     from tifish.flow.boundary import Boundary

@@ -176,7 +176,7 @@ def run(quick: bool = False, sizes: tuple[int, ...] | None = None) -> dict:
     sizes: cells per side to time (default SIZES); a subset gives a quicker run (the
     bandwidth fraction is reported only when 128 is among them)."""
     import tifish
-    from tifish import runtime
+    from tifish.run import runtime
     from tifish.validate import poisson
 
     sizes = tuple(int(n) for n in (sizes or SIZES))

@@ -17,9 +17,9 @@ import numpy as np
 
 def _one(preset: str, steps: int, warmup: int) -> dict:
     from tifish.body.kinematics import BodyKinematics
-    from tifish.config import load_preset
+    from tifish.run.config import load_preset
     from tifish.io.sequence import read_sequence, write_sequence
-    from tifish.run_loop import FlowRun
+    from tifish.run.loop import FlowRun
     from tifish.synth.steady import steady_swimmer
 
     with tempfile.TemporaryDirectory() as tmp:
@@ -64,7 +64,7 @@ def _one(preset: str, steps: int, warmup: int) -> dict:
 
 def run(quick: bool = False) -> dict:
     """Figures per preset (quick: `ci` and `coarse` with fewer steps)."""
-    from tifish.runtime import current, init
+    from tifish.run.runtime import current, init
 
     info = current() or init("auto", quiet=True)
     presets = ("ci", "coarse") if quick else ("coarse", "medium")

@@ -21,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 import taichi as ti
 
-from tifish import runtime
+from tifish.run import runtime
 
 
 def real_type():

@@ -20,7 +20,7 @@ import warnings
 
 import taichi as ti
 
-from tifish.kernels import poisson, reduce
+from tifish.kernels import poisson, readback
 from tifish.kernels.threads import LIGHT, one_thread
 
 
@@ -69,7 +69,7 @@ class Multigrid:
 
     def stats_norm(self, f) -> float:
         """‖f - mean(f)‖₂ from the sums a kernel left in ``self.stats`` (Σ f, Σ f²)."""
-        s, s2, _ = reduce.read3(self._stats)
+        s, s2, _ = readback.read3(self._stats)
         n = f.shape[0] * f.shape[1] * f.shape[2]
         return math.sqrt(max(s2 - s * s / n, 0.0))
 
@@ -82,7 +82,7 @@ class Multigrid:
     def residual_norm(self) -> float:
         """‖r - mean(r)‖₂, r = b - A x on the finest level."""
         poisson.residual_stats(self.x[0], self.b[0], self.per, self._stats)
-        s, s2, _ = reduce.read3(self._stats)
+        s, s2, _ = readback.read3(self._stats)
         n = math.prod(self.shapes[0])
         return math.sqrt(max(s2 - s * s / n, 0.0))
 
@@ -92,7 +92,7 @@ class Multigrid:
         if not self._colour_residual:
             return self.residual_norm()
         poisson.residual_stats_color(self.x[0], self.b[0], 0, self.per, self._stats)
-        s, s2, _ = reduce.read3(self._stats)
+        s, s2, _ = readback.read3(self._stats)
         n = math.prod(self.shapes[0])
         n_black = (n - math.prod(m % 2 for m in self.shapes[0])) // 2
         s += n_black * shift

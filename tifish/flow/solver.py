@@ -25,7 +25,7 @@ Cost (bench `flow`, sphere in a box, 128³ float32, one thread of the 2-core CPU
 per step): the momentum evaluation 22 %, the V(1,2)-cycle (with its red-cells-only residual
 check, `Multigrid`) 27 %, the AB2 update 13 %, the two immersed-boundary passes 16 %, the fused
 correction 8 %, the divergence with its sums 2 %. The sums the tolerance needs come back in one
-small read (`reduce.read3`), which matters on small grids, where launches and read-backs count.
+small read (`readback.read3`), which matters on small grids, where launches and read-backs count.
 
 Forcing hook (the immersed boundary and other body forces)
 -----------------------------------------------------------
@@ -54,7 +54,7 @@ from tifish.flow.boundary import OUTFLOW, Boundary
 from tifish.flow.cfl import stable_dt
 from tifish.flow.grid import Grid
 from tifish.flow.multigrid import Multigrid
-from tifish.kernels import advection, reduce, stencil
+from tifish.kernels import advection, readback, reduce, stencil
 
 
 class FlowSolver:
@@ -156,7 +156,7 @@ class FlowSolver:
         g = self.grid
         stencil.divergence(g.u, g.v, g.w, self.mg.b[0], g.h, self.mg.stats)
         # one read-back of the three sums (each field-element read is its own launch + sync)
-        b_sum, b_sq, speed_sq = reduce.read3(self.mg.stats)
+        b_sum, b_sq, speed_sq = readback.read3(self.mg.stats)
         b_norm = math.sqrt(max(b_sq - b_sum * b_sum / g.n_cells, 0.0))
         # ‖r‖₂ = h·‖h ∇·u_new‖₂ = h·√N·rms(h ∇·u_new); rms|u| = √(speed_sq / N)
         target = g.h * max(tolerance * math.sqrt(speed_sq),

@@ -40,7 +40,7 @@ def stress_bench(h: float = 30e-6, repeats: int = 3, quick: bool = False) -> dic
     quick: h doubled, three repeats.
     """
     import tifish
-    from tifish import runtime
+    from tifish.run import runtime
     from tifish.body.kinematics import BodyKinematics
     from tifish.flow.boundary import Boundary
     from tifish.flow.grid import Grid

@@ -200,7 +200,7 @@ def shift_outflow(u: ti.template(), v: ti.template(), w: ti.template(), bc: ti.t
 
 def balance_outflow(u, v, w, bc: int) -> None:
     """Shift the outflow faces uniformly so the net volume flux out of the box is zero."""
-    from tifish.kernels.reduce import read3, scratch
+    from tifish.kernels.readback import read3, scratch
 
     out = scratch(3)
     boundary_flux(u, v, w, bc, out)

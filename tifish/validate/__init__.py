@@ -20,7 +20,7 @@ def run_case(case: str, preset: str = "quick", arch: str | None = None,
     passed, wall_s, and device (what `tifish.init` chose; None for a case without kernels).
 
     arch, precision: `tifish.init`'s, set before the case runs (None: the case's own choice)."""
-    from tifish import runtime
+    from tifish.run import runtime
 
     if case not in available():
         raise KeyError(case)

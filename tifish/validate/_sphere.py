@@ -26,7 +26,7 @@ def _area() -> float:
 
 
 def _setup(re: float, d_over_h: float, lengths, origin, boundary):
-    from tifish import runtime
+    from tifish.run import runtime
     if runtime.current() is None:
         tifish.init()
     from tifish.flow.grid import Grid

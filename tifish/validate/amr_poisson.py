@@ -119,7 +119,7 @@ def fac_factor(case: dict, cycles: int = 6) -> float:
 def run(preset: str = "quick") -> dict:
     """Validation case `amr-poisson` (docs/interfaces.md contract)."""
     import tifish
-    from tifish import runtime
+    from tifish.run import runtime
 
     if preset not in PRESETS:
         raise ValueError(f"amr-poisson: preset must be one of {sorted(PRESETS)}")

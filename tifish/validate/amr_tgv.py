@@ -90,7 +90,7 @@ def simulate(n0: int, t_end: float, ratio: int = 4, refined: bool = True,
 def run(preset: str = "quick") -> dict:
     """Validation case `amr-tgv` (docs/interfaces.md contract)."""
     import tifish
-    from tifish import runtime
+    from tifish.run import runtime
     from tifish.validate import tgv
 
     if preset not in PRESETS:

@@ -164,7 +164,7 @@ def m_rel_diff(truth, imported_path: Path, folder: Path) -> float:
     import h5py
 
     from tifish.io.sequence import write_sequence
-    from tifish.simulate import simulate
+    from tifish.run.simulate import simulate
 
     write_sequence(folder / "truth.h5", truth)
     simulate(folder / "truth.h5", folder / "truth.results.h5", preset="ci", quiet=True)

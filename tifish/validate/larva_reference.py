@@ -70,7 +70,7 @@ def reference_metrics(res, frequency: float = FREQUENCY) -> dict:
 def run(preset: str = "quick") -> dict:
     from tifish.io.results import read_results
     from tifish.io.sequence import write_sequence
-    from tifish.simulate import simulate
+    from tifish.run.simulate import simulate
     from tifish.synth.steady import steady_swimmer
 
     p = PRESETS[preset]

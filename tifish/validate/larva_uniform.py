@@ -50,7 +50,7 @@ def force_smoothness(force: np.ndarray) -> float:
 def run(preset: str = "quick") -> dict:
     """Validation case `larva-uniform` (docs/interfaces.md contract)."""
     import tifish
-    from tifish import runtime
+    from tifish.run import runtime
 
     if preset not in PRESETS:
         raise ValueError(f"larva-uniform: preset must be one of {sorted(PRESETS)}")

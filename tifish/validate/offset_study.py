@@ -62,7 +62,7 @@ def harmonic(t: np.ndarray, f: np.ndarray, omega: float) -> tuple[float, float]:
 def simulate(preset: str = "quick") -> dict:
     """Run the oscillating sphere; returns times, IB force and traction series per offset."""
     import tifish
-    from tifish import runtime
+    from tifish.run import runtime
     from tifish.body.sphere import sphere_cloud
     from tifish.flow.boundary import Boundary
     from tifish.flow.grid import Grid

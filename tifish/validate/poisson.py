@@ -67,7 +67,7 @@ def cycle_time(n: int, repeats: int) -> float:
 def run(preset: str = "quick") -> dict:
     """Validation case `poisson` (docs/interfaces.md contract)."""
     import tifish
-    from tifish import runtime
+    from tifish.run import runtime
 
     if preset not in PRESETS:
         raise ValueError(f"poisson: preset must be one of {sorted(PRESETS)}")

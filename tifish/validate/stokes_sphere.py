@@ -106,7 +106,7 @@ def simulate(preset: str = "quick") -> dict:
     from tifish.forces.traction import surface_force
 
     cfg = PRESETS[preset]
-    if tifish.runtime.current() is None:
+    if tifish.run.runtime.current() is None:
         tifish.init(arch="auto", quiet=True)
     h = DIAMETER / cfg["cells_per_diameter"]
     n = cfg["cells_per_diameter"] * cfg["box_diameters"]

@@ -77,7 +77,7 @@ def simulate(n: int, t_end: float, tolerance: float = TOLERANCE) -> dict:
 def run(preset: str = "quick") -> dict:
     """Validation case `tgv` (docs/interfaces.md contract)."""
     import tifish
-    from tifish import runtime
+    from tifish.run import runtime
 
     if preset not in PRESETS:
         raise ValueError(f"tgv: preset must be one of {sorted(PRESETS)}")

@@ -1,4 +1,4 @@
-"""The time loop of `simulate` (`tifish.run_loop.FlowRun`): a capture has the same entries
+"""The time loop of `simulate` (`tifish.run.loop.FlowRun`): a capture has the same entries
 before and after steps, and a freshly built run given it finishes with the same results."""
 import numpy as np
 import pytest
@@ -11,8 +11,8 @@ pytest.importorskip("taichi")
 def _run():
     """A tiny swimmer run: 4 outputs (0 to 1.5 ms), 10 steps between outputs."""
     from tifish.body.kinematics import BodyKinematics
-    from tifish.config import load_preset
-    from tifish.run_loop import FlowRun
+    from tifish.run.config import load_preset
+    from tifish.run.loop import FlowRun
     from tifish.synth.steady import steady_swimmer
 
     tifish.init(arch="cpu", precision="f64", quiet=True)
@@ -24,8 +24,8 @@ def _run():
 def test_a_fresh_run_given_a_capture_after_steps_finishes_the_same():
     """Second method: the uninterrupted run. Issue 19: a fresh run (no previous step, no
     previous body momentum) refused a capture taken after a step."""
-    from tifish.run_loop import META_ENTRIES
-    from tifish.snapshot import SnapshotMismatch
+    from tifish.run.loop import META_ENTRIES
+    from tifish.run.snapshot import SnapshotMismatch
 
     original = _run()
     fresh_arrays, fresh_meta = original.capture()

@@ -21,56 +21,20 @@ import os
 import signal
 import threading
 import time as _time
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
 import numpy as np
 
 from tifish import __version__
-from tifish.config import Preset, load_preset
 from tifish.errors import InputError
 from tifish.io.digest import file_sha256
+from tifish.run.config import Preset, load_preset
 
 
-#: Layout of a checkpoint's entries (`tifish.snapshot`, `FlowRun.capture`); 1 had no entry for
+#: Layout of a checkpoint's entries (`tifish.run.snapshot`, `FlowRun.capture`); 1 had no entry for
 #: what is None before the first step. A checkpoint of another format is refused.
 CHECKPOINT_FORMAT = 2
-
-
-@dataclass
-class Domain:
-    """A box of ``shape`` cubic cells of size ``h`` (m), lower corner ``origin`` (3,) m."""
-
-    origin: np.ndarray
-    shape: tuple[int, int, int]
-    h: float
-
-    @property
-    def upper(self) -> np.ndarray:
-        return self.origin + np.asarray(self.shape) * self.h
-
-
-def _round_cells(n: float) -> int:
-    """Cells along an axis: rounded up so that multigrid coarsens several times."""
-    n = max(int(np.ceil(n)), 8)
-    step = 8 if n <= 64 else 16
-    return int(step * np.ceil(n / step))
-
-
-def motion_domain(kin, h: float, margin: float, t_end: float | None = None) -> Domain:
-    """Bounding box of the body over the whole motion plus ``margin`` (m) on every side."""
-    t0 = float(kin.seq.time[0])
-    t1 = float(kin.seq.time[-1] if t_end is None else t_end)
-    times = np.linspace(t0, t1, max(2, int(np.ceil((t1 - t0) / 2.5e-4)) + 1))
-    centre = kin.centreline_world(times)
-    half = 0.5 * max(float(np.max(kin.morphology.width)), float(np.max(kin.morphology.height)))
-    lo = centre.reshape(-1, 3).min(axis=0) - half - margin
-    hi = centre.reshape(-1, 3).max(axis=0) + half + margin
-    shape = tuple(_round_cells((hi[a] - lo[a]) / h) for a in range(3))
-    extent = np.asarray(shape) * h
-    origin = 0.5 * (lo + hi) - 0.5 * extent
-    return Domain(origin=origin, shape=shape, h=h)
 
 
 #: Preset fields that do not change the numbers: a run resumed with another value is the same run.
@@ -128,7 +92,7 @@ def simulate(sequence_path: str | os.PathLike, output_path: str | os.PathLike | 
     """Run the whole pipeline on one sequence and write results.h5.
 
     sequence_path: seq.h5. output_path: results.h5 (default: beside the sequence,
-    ``<name>.results.h5``). preset: ci | coarse | medium | paper (tifish.config). arch: auto |
+    ``<name>.results.h5``). preset: ci | coarse | medium | paper (tifish.run.config). arch: auto |
     cpu | gpu. config_path: TOML overriding preset fields. resume: continue from the
     checkpoint beside the output (none: start from the beginning, unless the output already
     holds this run's results). quiet: no progress bar. rerun: (mode, target) with mode
@@ -139,7 +103,7 @@ def simulate(sequence_path: str | os.PathLike, output_path: str | os.PathLike | 
     "ran", "resumed" or "already done").
     """
     from tifish.io.checkpoint import checkpoint_path, save_checkpoint
-    from tifish.runtime import init
+    from tifish.run.runtime import init
 
     seq, cfg, out = prepare(sequence_path, output_path, preset, config_path, overrides)
     seq_hash = file_sha256(sequence_path)
@@ -158,7 +122,7 @@ def simulate(sequence_path: str | os.PathLike, output_path: str | os.PathLike | 
     info = init(arch=arch, precision=cfg.precision, quiet=quiet)
 
     from tifish.body.kinematics import BodyKinematics
-    from tifish.run_loop import FlowRun
+    from tifish.run.loop import FlowRun
 
     kin = BodyKinematics(seq)
     run = FlowRun(kin, cfg)
@@ -246,7 +210,7 @@ def _load_for_resume(ckpt: Path, key: str) -> tuple[dict, dict]:
 
 def _restore(run, ckpt: Path, arrays: dict, meta: dict, precision: str) -> None:
     """Put the checkpoint back into ``run``; InputError if it does not fit."""
-    from tifish.snapshot import SnapshotMismatch
+    from tifish.run.snapshot import SnapshotMismatch
 
     if meta.get("precision") != precision:
         raise InputError(str(ckpt), "", f"checkpoint computed in {meta.get('precision')}, this run in "

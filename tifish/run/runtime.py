@@ -34,7 +34,7 @@ def cpu_threads_default() -> int:
 
 
 ARCHS = ("auto", "cpu", "gpu", "vulkan")
-log = logging.getLogger("tifish.runtime")
+log = logging.getLogger("tifish.run.runtime")
 
 
 @contextlib.contextmanager
@@ -69,7 +69,7 @@ def _into_debug_log(what: str):
 def _choose(arch: str) -> tuple[str, str, str, str]:
     """(Taichi arch name, device name, device kind, why) for an `init` arch argument; never a software
     device unless asked for by name ("vulkan")."""
-    from tifish import devices
+    from tifish.run import devices
     from tifish.errors import InputError
 
     if arch == "cpu":
@@ -116,7 +116,7 @@ def init(arch: str = "auto", precision: str | None = None, quiet: bool = False,
     precision: "f32" or "f64"; default f64 on the CPU and f32 on a GPU.
     cpu_threads: threads for the CPU backend's parallel loops; 1 runs every loop serially
         (default `cpu_threads_default`). Results agree to rounding either way.
-    quiet: no start line. Taichi's own output goes to the "tifish.runtime" debug log.
+    quiet: no start line. Taichi's own output goes to the "tifish.run.runtime" debug log.
     Returns {"arch": "cpu"|"gpu", "precision": "f32"|"f64", "backend": "x64"|"cuda"|"vulkan",
     "device": name, "device_kind", "why", "cpu_threads": n (CPU only)}.
     Calling again with the same arguments is a no-op; with different ones Taichi is reset.

@@ -22,7 +22,7 @@ class TaskError(RuntimeError):
 
 def simulate_task(sequence: str, output: str, preset: str, arch: str,
                   config_path: str | None, overrides: dict | None, batch_id: str = "") -> dict:
-    """Run `tifish.simulate.simulate` for one sequence; return a small status record.
+    """Run `tifish.run.simulate.simulate` for one sequence; return a small status record.
 
     batch_id tags the "start" event this task logs on the Dask topic EVENT_TOPIC (the client
     counts attempts and shows what runs where from these events).
@@ -47,7 +47,7 @@ def simulate_task(sequence: str, output: str, preset: str, arch: str,
     except ValueError:  # not inside a Dask worker (called directly): no events
         pass
     try:
-        import tifish.simulate as sim
+        import tifish.run.simulate as sim
         from tifish.io.checkpoint import checkpoint_path
 
         resume = checkpoint_path(output).exists()

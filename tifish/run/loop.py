@@ -13,7 +13,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from tifish.config import Preset
+from tifish.run.config import Preset
+from tifish.run.domain import motion_domain
+
 
 class FlowDiverged(RuntimeError):
     """The flow blew up (non-finite or implausibly fast): a solver failure, not bad input."""
@@ -34,7 +36,7 @@ META_ENTRIES = ("time", "steps", "next_output", "wall_s", "slip")
 class FlowRun:
     """One simulation of the body of ``kin`` (a BodyKinematics) with the preset ``cfg``.
 
-    Build after `tifish.init`. Attributes: ``domain`` (tifish.simulate.Domain), ``solver``
+    Build after `tifish.init`. Attributes: ``domain`` (tifish.run.domain.Domain), ``solver``
     (FlowSolver), ``body`` (ImmersedBody), ``stress`` (SkinStress), ``time`` (s), ``steps``.
     """
 
@@ -45,7 +47,6 @@ class FlowRun:
         from tifish.flow.ib import ImmersedBody
         from tifish.flow.solver import FlowSolver
         from tifish.forces.traction import SkinStress
-        from tifish.simulate import motion_domain
 
         self.kin = kin
         self.cfg = cfg
@@ -127,7 +128,7 @@ class FlowRun:
 
     # --- checkpoints ---------------------------------------------------------------------
     def capture(self) -> tuple[dict[str, np.ndarray], dict]:
-        """The exact state of the run: every entry of the solver (`tifish.snapshot`: fields,
+        """The exact state of the run: every entry of the solver (`tifish.run.snapshot`: fields,
         AB2 history, pressure, previous step, counters), the body forcing's state, the frames
         sampled so far and the loop's counters. The entries are the same before and after any
         number of steps (`RUN_ENTRIES`, `META_ENTRIES`): what is None before the first step
@@ -136,7 +137,7 @@ class FlowRun:
         Nothing random is drawn during a run (the point cloud's offsets are fixed by the
         kinematics), so there is no generator state to keep.
         """
-        from tifish.snapshot import capture
+        from tifish.run.snapshot import capture
 
         arrays = capture({"solver": self.solver})
         for key, values in self.frames.items():
@@ -153,10 +154,10 @@ class FlowRun:
     def restore(self, arrays: dict[str, np.ndarray], meta: dict) -> None:
         """Put a `capture` back into a run built from the same kinematics and preset.
 
-        Raises `tifish.snapshot.SnapshotMismatch`, before changing anything, if the capture
+        Raises `tifish.run.snapshot.SnapshotMismatch`, before changing anything, if the capture
         does not fit this run (taken of a run built another way).
         """
-        from tifish.snapshot import SnapshotMismatch, restore
+        from tifish.run.snapshot import SnapshotMismatch, restore
 
         _check_run_entries(arrays, meta)
         n = int(meta["next_output"])
@@ -240,7 +241,7 @@ class FlowRun:
 
 
 def _check_run_entries(arrays: dict, meta: dict) -> None:
-    from tifish.snapshot import SnapshotMismatch, check_names
+    from tifish.run.snapshot import SnapshotMismatch, check_names
 
     check_names(RUN_ENTRIES, [k for k in arrays if ":" not in k])
     check_names(META_ENTRIES, [k for k in META_ENTRIES if k in meta])

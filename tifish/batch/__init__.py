@@ -3,7 +3,7 @@
     report = run_batch(["a.seq.h5", "b.seq.h5"], "study/", preset="coarse")
     report.exit_status   # 0 when every sequence is done (or was already), 1 when any failed
 
-Each sequence is one Dask task that runs `tifish.simulate.simulate` in a worker process and
+Each sequence is one Dask task that runs `tifish.run.simulate.simulate` in a worker process and
 writes ``OUTDIR/<name>.results.h5``; the task returns a small status record (a dict), never the
 arrays. Without ``scheduler`` a `distributed.LocalCluster` starts in this process (worker
 processes, one thread each: Taichi keeps one runtime per process, initialised by the first task
@@ -31,8 +31,8 @@ import time as _time
 import uuid
 from pathlib import Path
 
-from tifish.batch_progress import BatchReport, SequenceStatus
-from tifish.batch_task import EVENT_TOPIC, simulate_task
+from tifish.batch.progress import BatchReport, SequenceStatus
+from tifish.batch.task import EVENT_TOPIC, simulate_task
 from tifish.errors import InputError
 from tifish.io.digest import file_sha256
 
@@ -55,7 +55,7 @@ sequence_sha256 = file_sha256
 def resolved_config(preset: str = "ci", config_path: str | os.PathLike | None = None,
                     overrides: dict | None = None) -> dict:
     """The configuration a run uses, as plain JSON values (tuples become lists)."""
-    from tifish.config import load_preset
+    from tifish.run.config import load_preset
 
     cfg = load_preset(preset, config_path, **(overrides or {})).to_dict()
     return json.loads(json.dumps(cfg, sort_keys=True))
@@ -69,7 +69,7 @@ def _key_fields(config: dict) -> dict | None:
     """
     from dataclasses import fields
 
-    from tifish.config import Preset
+    from tifish.run.config import Preset
 
     names = [f.name for f in fields(Preset) if f.name not in KEY_EXCLUDED]
     for candidate in (config, config.get("preset") if isinstance(config, dict) else None):
@@ -170,7 +170,7 @@ def run_batch(sequences: list[str], out_dir: str, preset: str = "ci", workers: i
     Returns a BatchReport (``exit_status`` 0 or 1). Raises InputError for a bad preset or
     configuration file, clashing sequence names or an unreachable scheduler.
     """
-    from tifish.batch_progress import BatchDisplay
+    from tifish.batch.progress import BatchDisplay
 
     start = _time.perf_counter()
     if retries < 0 or gpus_per_task < 0 or (workers is not None and workers < 1):
