@@ -1,6 +1,5 @@
-"""Fitting: predicted coverage against brute force, bilinear sampling, the LM loop, the
-analytic Jacobian against finite differences, candidate segments against all segments, one
-frame."""
+"""Fitting: the LM loop, the analytic Jacobian against finite differences, candidate
+segments against all segments, one frame."""
 import cv2
 import numpy as np
 from scipy.optimize import least_squares
@@ -9,38 +8,12 @@ from tifish.body.kinematics import BodyKinematics
 from tifish.body.larva import default_larva
 from tifish.io.sequence import Sequence
 from tifish.track.cameras import three_camera_setup
-from tifish.track.fit import Fitter, FitSettings, View, sample
+from tifish.track.coverage import predicted
+from tifish.track.fit import Fitter, FitSettings
+from tifish.track.images import View
 from tifish.track.lm import levenberg_marquardt
 from tifish.track.model import BodyModel
 from tifish.track.render import _skin_triangles, RenderSettings, coverage_image
-
-
-def test_strip_coverage_matches_brute_force_blur():
-    r, sigma = 3.0, 1.3
-    p = np.array([[[0.0, 0.0], [60.0, 0.0], [120.0, 0.0]]])
-    a = np.tile([0.0, r], (1, 3, 1))
-    b = np.tile([0.5 * r, 0.0], (1, 3, 1))  # the other half-axis, along the strip
-    q = np.array([[[60.0, y] for y in (-6.0, -3.0, -1.0, 0.0, 2.0, 4.5)]])
-    pairs = (np.repeat(np.arange(6), 2), np.tile([0, 1], 6), np.arange(0, 12, 2))
-    pred = Fitter.predicted(q, p, a, b, pairs, sigma)[0]
-    # Brute force: rasterise the band |y| <= r on a fine grid and blur it with the Gaussian.
-    fine = 0.01
-    y = np.arange(-20, 20, fine)
-    band = (np.abs(y) <= r).astype(float)
-    for yi, val in zip(q[0, :, 1], pred):
-        g = np.exp(-0.5 * ((y - yi) / sigma) ** 2)
-        assert abs(np.sum(g * band) / np.sum(g) - val) < 2e-3
-
-
-def test_bilinear_sampling_matches_opencv_remap():
-    rng = np.random.default_rng(0)
-    img = rng.random((30, 40)).astype(np.float32)
-    q = rng.uniform(1, 28, (100, 2))
-    val, inside = sample(img, q)
-    ref = cv2.remap(img, q[:, 0].astype(np.float32).reshape(-1, 1), q[:, 1].astype(np.float32).reshape(-1, 1),
-                    cv2.INTER_LINEAR).ravel()
-    assert inside.all() and np.max(np.abs(val - ref)) < 1e-2  # remap uses 5-bit fixed-point weights
-    assert not sample(img, np.array([[-1.0, 3.0]]))[1][0]
 
 
 def test_levenberg_marquardt_equals_scipy_least_squares():
@@ -140,12 +113,12 @@ def test_candidate_segments_cover_every_segment_that_matters():
         q = fitter.samples(*(g.reshape(V, N, 2) for g in (p, a, b)), 1.05).reshape(1, V * M, 2)
         q = np.concatenate([q, stage.q_img[None]], axis=1)
         flat = [g.reshape(1, V * N, 2) for g in (p, a, b)]
-        cov, depth = Fitter.predicted(q, *flat, (stage.si, stage.seg, stage.starts), 1.05, depth=True)
+        cov, depth = predicted(q, *flat, (stage.si, stage.seg, stage.starts), 1.05, depth=True)
         # Brute force: each sample against every segment of its own view.
         view = np.r_[np.repeat(np.arange(V), M), np.repeat(np.arange(V), np.diff(stage.img_start))]
         si = np.repeat(np.arange(view.size), N - 1)
         seg = (view[:, None] * N + np.arange(N - 1)).ravel()
-        ref_cov, ref_depth = Fitter.predicted(q, *flat, (si, seg, np.arange(view.size) * (N - 1)), 1.05,
+        ref_cov, ref_depth = predicted(q, *flat, (si, seg, np.arange(view.size) * (N - 1)), 1.05,
                                               depth=True)
         img = slice(V * M, None)
         assert np.max(np.abs(cov[0, img] - ref_cov[0, img])) < 1e-3
