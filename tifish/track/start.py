@@ -8,7 +8,7 @@ import cv2
 import numpy as np
 
 from tifish.track.cameras import triangulate
-from tifish.track.fit import sample
+from tifish.track.images import sample
 from tifish.track.model import rotvec_to_matrix
 
 if TYPE_CHECKING:
