@@ -64,3 +64,35 @@ def test_projection_leaves_no_composite_divergence():
 def test_taylor_green_second_order_on_the_hierarchy():
     errs = [amr_tgv.simulate(n, 0.05)["error"] for n in (16, 32)]
     assert math.log2(errs[0] / errs[1]) > 1.8
+
+
+def test_checkpoint_restart_is_bit_identical(tmp_path):
+    from tifish.amr import checkpoint
+    from tifish.snapshot import SnapshotMismatch
+
+    def fresh():
+        f = _flow(16, [amr_tgv.BOX])
+        f.set_velocity(amr_tgv.exact(0.0))
+        f.project(None)
+        return f
+
+    dt = 0.01
+    ref = fresh()
+    for _ in range(4):
+        ref.step(dt)
+    a = fresh()
+    for _ in range(2):
+        a.step(dt)
+    np.savez(tmp_path / "ck.npz", **checkpoint.capture(a))
+    b = fresh()
+    checkpoint.restore(b, dict(np.load(tmp_path / "ck.npz")))
+    for _ in range(2):
+        b.step(dt)
+    for l in range(2):
+        for c in range(3):
+            assert np.array_equal(ref.levels[l].u[c].to_numpy(), b.levels[l].u[c].to_numpy())
+        assert np.array_equal(ref.p[l].to_numpy(), b.p[l].to_numpy())
+    assert b.step_count == 4 and b.time == pytest.approx(4 * dt, rel=1e-15)
+    other = _flow(16, [((0.25, 0.25, 0.0), (0.5, 0.5, 1.0))])
+    with pytest.raises(SnapshotMismatch):
+        checkpoint.restore(other, dict(np.load(tmp_path / "ck.npz")))
