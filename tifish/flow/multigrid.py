@@ -104,7 +104,7 @@ class Multigrid:
         """One V-cycle on ``level``; shift: subtracted from b (the finest rhs's mean)."""
         x, b = self.x[level], self.b[level]
         if level == len(self.shapes) - 1:
-            poisson.coarse_solve(x, b, self.per, self.coarse_sweeps, 1)
+            poisson.coarse_solve(x, b, self.per, self.coarse_sweeps, 1, *self.shapes[level])
             return
         if level >= self.serial_from:
             poisson.descend(x, b, self.b[level + 1], self.x[level + 1], self.per, shift,

@@ -130,23 +130,24 @@ def momentum_rhs(u: ti.template(), v: ti.template(), w: ti.template(), Hu: ti.te
                     H[slot, i, j, k] = rhs_at(u, v, w, c, bc, ub0, ub1, ub2, inv_h, nu, False,
                                               True, lo_k, up_k, i, j, k)
                     lo_k = up_k
-        # the shell within two faces of a side: loads through the ghost rules
-        # (rows that cross the inside visit only their two ends, not every face)
+        # the shell within two faces of a side: loads through the ghost rules. Rows that
+        # cross the inside visit only their two ends, [lo, k0) then [k1, hi): one k loop that
+        # jumps over the inside, so the guarded stencil is inlined once per component (with
+        # a loop per end and one for the other rows, three times: the kernel then took about
+        # 2 minutes to compile from an empty cache, now a few seconds)
         shell = ti.static((hi[0] - lo[0]) * (hi[1] - lo[1]) * (hi[2] - lo[2]) - inside)
         ti.loop_config(serialize=ti.static(one_thread(shell, MOMENTUM)))
         for i in range(lo[0], hi[0]):
             for j in range(lo[1], hi[1]):
+                gap = 0
                 if (i >= i0) & (i < i1) & (j >= j0) & (j < j1):
-                    for k in range(lo[2], k0):
-                        H[slot, i, j, k] = rhs_at(u, v, w, c, bc, ub0, ub1, ub2, inv_h, nu,
-                                                  True, False, 0.0, 0.0, i, j, k)
-                    for k in range(k1, hi[2]):
-                        H[slot, i, j, k] = rhs_at(u, v, w, c, bc, ub0, ub1, ub2, inv_h, nu,
-                                                  True, False, 0.0, 0.0, i, j, k)
-                else:
-                    for k in range(lo[2], hi[2]):
-                        H[slot, i, j, k] = rhs_at(u, v, w, c, bc, ub0, ub1, ub2, inv_h, nu,
-                                                  True, False, 0.0, 0.0, i, j, k)
+                    gap = k1 - k0
+                for t in range(hi[2] - lo[2] - gap):
+                    k = lo[2] + t
+                    if k >= k0:
+                        k += gap
+                    H[slot, i, j, k] = rhs_at(u, v, w, c, bc, ub0, ub1, ub2, inv_h, nu,
+                                              True, False, 0.0, 0.0, i, j, k)
 
 
 @ti.kernel

@@ -127,9 +127,15 @@ def _restrict(x: ti.template(), b: ti.template(), bc: ti.template(), xc: ti.temp
                         acc += b[2 * I + d[0], 2 * J + d[1], 2 * K + d[2]] - apply_at(
                             x, per, False, 2 * I + d[0], 2 * J + d[1], 2 * K + d[2])
                 else:
-                    for d in ti.static(ti.grouped(ti.ndrange(2, 2, 2))):
-                        acc += b[2 * I + d[0], 2 * J + d[1], 2 * K + d[2]] - apply_at(
-                            x, per, True, 2 * I + d[0], 2 * J + d[1], 2 * K + d[2])
+                    # a loop over the children in the same order (d[0] slowest), not a
+                    # static one: eight inlined copies of the guarded stencil took about 6 s
+                    # to compile, per level (measured cold, alone, 2-4 s as a loop); the
+                    # coarse cells on the sides are few
+                    for d in range(8):
+                        i = 2 * I + (d >> 2)
+                        j = 2 * J + ((d >> 1) & 1)
+                        k = 2 * K + (d & 1)
+                        acc += b[i, j, k] - apply_at(x, per, True, i, j, k)
                 bc[I, J, K] = 0.5 * acc - 4.0 * shift
                 xc[I, J, K] = 0.0
 
@@ -281,30 +287,36 @@ def field_stats(b: ti.template(), out: ti.template()):
 
 
 @ti.func
-def _coarse(x: ti.template(), b: ti.template(), per: ti.template(), sweeps, singular):
+def _coarse(x: ti.template(), b: ti.template(), per: ti.template(), sweeps, singular,
+            nx, ny, nz):
     """Solve the small coarsest system: remove the mean of b when singular, then
-    ``sweeps`` lexicographic Gauss-Seidel sweeps, serially (one launch; the grid is tiny)."""
+    ``sweeps`` lexicographic Gauss-Seidel sweeps, serially (one launch; the grid is tiny).
+
+    nx, ny, nz: x's shape as run-time values. With the field's compile-time shape as the
+    loop bounds (a few cells), LLVM unrolls the loops inside the sweep loop, and its code
+    generation then ran for over 30 minutes on a 2³ level; with run-time bounds the kernel
+    compiles in about a second (the same loops in the same order)."""
     ti.loop_config(serialize=True)
     for _ in range(1):
         if singular:
             mean = b[0, 0, 0] * 0.0
-            for I in ti.grouped(ti.ndrange(*x.shape)):
-                mean += b[I]
-            mean /= x.shape[0] * x.shape[1] * x.shape[2]
-            for I in ti.grouped(ti.ndrange(*x.shape)):
-                b[I] -= mean
+            for i, j, k in ti.ndrange(nx, ny, nz):
+                mean += b[i, j, k]
+            mean /= nx * ny * nz
+            for i, j, k in ti.ndrange(nx, ny, nz):
+                b[i, j, k] -= mean
         for it in range(sweeps):
-            for i, j, k in ti.ndrange(*x.shape):
+            for i, j, k in ti.ndrange(nx, ny, nz):
                 s, cnt = nb_sum(x, per, True, i, j, k)
                 if cnt > 0:
                     x[i, j, k] = (s - b[i, j, k]) / cnt
         if singular:
             mean = x[0, 0, 0] * 0.0
-            for I in ti.grouped(ti.ndrange(*x.shape)):
-                mean += x[I]
-            mean /= x.shape[0] * x.shape[1] * x.shape[2]
-            for I in ti.grouped(ti.ndrange(*x.shape)):
-                x[I] -= mean
+            for i, j, k in ti.ndrange(nx, ny, nz):
+                mean += x[i, j, k]
+            mean /= nx * ny * nz
+            for i, j, k in ti.ndrange(nx, ny, nz):
+                x[i, j, k] -= mean
 
 
 @ti.kernel
@@ -329,9 +341,9 @@ def prolong_add(xc: ti.template(), x: ti.template(), per: ti.template()):
 
 @ti.kernel
 def coarse_solve(x: ti.template(), b: ti.template(), per: ti.template(), sweeps: ti.i32,
-                 singular: ti.i32):
-    """Serial Gauss-Seidel on the coarsest level (`_coarse`)."""
-    _coarse(x, b, per, sweeps, singular)
+                 singular: ti.i32, nx: ti.i32, ny: ti.i32, nz: ti.i32):
+    """Serial Gauss-Seidel on the coarsest level (`_coarse`); nx, ny, nz: x.shape."""
+    _coarse(x, b, per, sweeps, singular, nx, ny, nz)
 
 
 @ti.kernel

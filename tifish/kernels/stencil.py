@@ -16,6 +16,15 @@ def kind(bc: int, axis: int, high: int) -> int:
     return (bc >> (3 * (2 * axis + high))) & 7
 
 
+def _image(side: int, normal: bool) -> tuple[float, bool, bool]:
+    """(sign, whether twice the inflow value is added, whether the index is clamped to the
+    side's face) of the mirror image across one non-periodic side, for the normal component
+    (``normal``) or a tangential one."""
+    if normal:
+        return (1.0, False, True) if side == OUTFLOW else (-1.0, side == INFLOW, False)
+    return (-1.0 if side in (NOSLIP, INFLOW) else 1.0), side == INFLOW, False
+
+
 @ti.func
 def ghost(f: ti.template(), c: ti.template(), bc: ti.template(), ub, a: ti.template(),
           i, j, k):
@@ -23,62 +32,55 @@ def ghost(f: ti.template(), c: ti.template(), bc: ti.template(), ub, a: ti.templ
     points outside the field along axis ``a`` only: periodic wrap, or the mirror image that
     the side's kind implies (odd about a wall or inflow face for the normal component; for
     tangential components odd about a no-slip wall or an inflow, even at free-slip and outflow
-    sides). ``ub``: the inflow value of component c, m/s."""
-    I = ti.Vector([i, j, k])
-    sign = 1.0
-    add = 0.0
+    sides). ``ub``: the inflow value of component c, m/s.
+
+    Branch-free (selects between the two sides' images, the per-side choices made at compile
+    time): the momentum kernel inlines this for every load near a side, and with an if/else
+    per side Taichi's passes over the many small blocks took most of its compile time."""
     n = ti.static(f.shape[a] - 1 if a == c else f.shape[a])   # cells along a
     lo = ti.static(kind(bc, a, 0))
     hi = ti.static(kind(bc, a, 1))
-    m = I[a]
+    m = [i, j, k][a]
+    mm = m
+    sign = 1.0
+    add = 0.0
     if ti.static(lo == PERIODIC):
-        m = ti.select(m < 0, m + n, ti.select(m >= n, m - n, m))
-    elif ti.static(a == c):                   # normal component: faces 0..n
-        if m < 0:
-            if ti.static(lo == OUTFLOW):
-                m = 0
-            else:
-                m = -m
-                sign = -1.0
-                if ti.static(lo == INFLOW):
-                    add = 2.0 * ub
-        elif m > n:
-            if ti.static(hi == OUTFLOW):
-                m = n
-            else:
-                m = 2 * n - m
-                sign = -1.0
-                if ti.static(hi == INFLOW):
-                    add = 2.0 * ub
-    else:                                      # tangential component: centres 0..n-1
-        if m < 0:
-            m = -1 - m
-            if ti.static(lo == NOSLIP):
-                sign = -1.0
-            elif ti.static(lo == INFLOW):
-                add = 2.0 * ub
-                sign = -1.0
-        elif m >= n:
-            m = 2 * n - 1 - m
-            if ti.static(hi == NOSLIP):
-                sign = -1.0
-            elif ti.static(hi == INFLOW):
-                add = 2.0 * ub
-                sign = -1.0
-    I[a] = m
-    return add + sign * f[I[0], I[1], I[2]]
+        mm = ti.select(m < 0, m + n, ti.select(m >= n, m - n, m))
+    else:
+        normal = ti.static(a == c)             # faces 0..n, else cell centres 0..n-1
+        s_lo, in_lo, clamp_lo = ti.static(_image(lo, normal))
+        s_hi, in_hi, clamp_hi = ti.static(_image(hi, normal))
+        m_lo = ti.static(0 if normal else -1) - m          # the image about the side
+        m_hi = ti.static(2 * n if normal else 2 * n - 1) - m
+        if ti.static(clamp_lo):
+            m_lo = 0
+        if ti.static(clamp_hi):
+            m_hi = n
+        add_lo = 0.0
+        add_hi = 0.0
+        if ti.static(in_lo):
+            add_lo = 2.0 * ub
+        if ti.static(in_hi):
+            add_hi = 2.0 * ub
+        below = m < 0
+        above = m > ti.static(n if normal else n - 1)
+        mm = ti.select(below, m_lo, ti.select(above, m_hi, m))
+        sign = ti.select(below, s_lo, ti.select(above, s_hi, 1.0))
+        add = ti.select(below, add_lo, ti.select(above, add_hi, 0.0))
+    if ti.static(a == 0):
+        return add + sign * f[mm, j, k]
+    if ti.static(a == 1):
+        return add + sign * f[i, mm, k]
+    return add + sign * f[i, j, mm]
 
 
 @ti.func
 def load(f: ti.template(), c: ti.template(), bc: ti.template(), ub, safe: ti.template(),
          a: ti.template(), i, j, k):
     """f[i, j, k], through `ghost` (out of range along axis ``a`` only) when ``safe``."""
-    val = ti.cast(0.0, f.dtype)
     if ti.static(safe):
-        val = ghost(f, c, bc, ub, a, i, j, k)
-    else:
-        val = f[i, j, k]
-    return val
+        return ghost(f, c, bc, ub, a, i, j, k)
+    return f[i, j, k]
 
 
 @ti.func
