@@ -45,9 +45,9 @@ def test_report_sums_and_slowest():
 
     records = [rec("m.a", 1.0, 0.5, 0.1), rec("m.b", 4.0, 3.0, 0.2), rec("m.a", 2.5, 2.0, 0.3)]
     out = bench_compile.report(records, 10.0)
-    assert out["instances"] == 3 and out["cold_total_s"] == 10.0
-    assert out["first_launch_s"] == pytest.approx(7.5)
-    assert out["first_launch_cpu_s"] == pytest.approx(5.5)
+    assert out["instances"] == 3 and out["wall_s"] == 10.0
+    assert out["compile_total_s"] == pytest.approx(7.5)
+    assert out["compile_total_cpu_s"] == pytest.approx(5.5)
     assert out["translate_cpu_s"] == pytest.approx(0.6)
     assert out["slowest_kernel"] == "m.b" and out["slowest_compile_s"] == 4.0
     assert out["slowest_compile_cpu_s"] == 3.0

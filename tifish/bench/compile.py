@@ -1,21 +1,26 @@
 """Benchmark `compile`: how long Taichi kernels take to compile from an empty cache.
 
 Taichi keeps compiled kernels in an offline cache (``~/.cache/taichi``); a new user starts
-with it empty, and every kernel then pays its LLVM compile on its first launch. This bench
-runs the workload in a subprocess whose ``TI_OFFLINE_CACHE_FILE_PATH`` is a new empty folder,
-so the measurement is really cold, and times each kernel instance's first launch (compile plus
-one run; the run is negligible on these small grids) and its Python-side translation (the AST
-transform, which Taichi repeats warm too).
+with it empty, and every kernel instance then pays its compile (Taichi's passes and LLVM's)
+on its first launch. This bench runs the workload in a subprocess whose
+``TI_OFFLINE_CACHE_FILE_PATH`` is a new empty folder, so the measurement is really cold, then
+once more with the cache that run filled (warm). It times each kernel instance's first
+launch (the compile plus one run, which is negligible on these grids), in wall and CPU
+seconds (CPU time is the figure to read on a shared machine), and the Python-side
+translation of the kernel (CPU seconds; Taichi repeats it warm too).
 
-Workloads: ``simulate`` (default): the kernels that ``tifish simulate
-demos/steady_3dpf.h5 --preset ci`` needs (the CI preset, cut to a few output frames, since
-later frames launch no new kernels); ``suite``: the test suite's first launches (pytest with
-this module as a plugin; slow: the whole suite runs), selected by ``TIFISH_BENCH_COMPILE``
-(``simulate``, ``suite`` or ``both``) since `tifish bench` takes no per-bench options.
+Workloads (CPU backend): ``simulate`` (default): the kernels that ``tifish simulate
+demos/steady_3dpf.h5 --preset ci`` needs (the ci preset cut to its first millisecond, two
+output frames: later frames launch no new kernels); ``suite``: the test suite's first
+launches (pytest in the subprocess, slow: the whole suite runs twice; with --quick only
+`QUICK_SUITE`). Chosen by ``TIFISH_BENCH_COMPILE`` = ``simulate``, ``suite`` or ``both``,
+since `tifish bench` takes no per-bench options.
 
-Figures: ``cold_total_s`` (wall time of the workload), ``first_launch_s`` (sum over kernel
-instances), per kernel (by function) the instances and their slowest and summed first-launch
-seconds, and ``slowest_kernel`` / ``slowest_compile_s``.
+Figures: ``cold_wall_s`` / ``warm_wall_s`` (the workload's wall time) and their ratio
+``cold_over_warm``; ``compile_total_s`` / ``compile_total_cpu_s`` (Σ first launches, cold);
+``warm_first_launch_s``; ``translate_cpu_s``; ``slowest_kernel``, ``slowest_compile_s`` and
+``slowest_compile_cpu_s``; per kernel (by function) its instances and their summed and
+slowest first launches.
 """
 from __future__ import annotations
 
@@ -99,9 +104,9 @@ def report(records: list[dict], wall_s: float) -> dict:
         k["slowest_s"] = max(k["slowest_s"], r["first_launch_s"])
         k["slowest_cpu_s"] = max(k["slowest_cpu_s"], r["first_launch_cpu_s"])
     slowest = max(kernels, key=lambda n: kernels[n]["slowest_s"], default=None)
-    return {"cold_total_s": wall_s,
-            "first_launch_s": sum(r["first_launch_s"] for r in records),
-            "first_launch_cpu_s": sum(r["first_launch_cpu_s"] for r in records),
+    return {"wall_s": wall_s,
+            "compile_total_s": sum(r["first_launch_s"] for r in records),
+            "compile_total_cpu_s": sum(r["first_launch_cpu_s"] for r in records),
             "translate_cpu_s": sum(r["translate_cpu_s"] for r in records),
             "instances": len(records),
             "slowest_kernel": slowest,
@@ -130,8 +135,15 @@ def _in_subprocess(workload: str, args: list[str], cache: str) -> dict:
         out = Path(tmp) / "compile.json"
         env = dict(os.environ, TI_OFFLINE_CACHE_FILE_PATH=cache)
         cmd = [sys.executable, "-m", "tifish.bench.compile", workload, str(out), *args]
-        proc = subprocess.run(cmd, env=env, cwd=REPO, capture_output=True, text=True,
-                              timeout=TIMEOUT)
+        try:
+            proc = subprocess.run(cmd, env=env, cwd=REPO, capture_output=True, text=True,
+                                  timeout=TIMEOUT)
+        except subprocess.TimeoutExpired as err:
+            raw = err.stderr or b""      # bytes, whatever text= says (subprocess docs)
+            text = raw.decode(errors="replace") if isinstance(raw, bytes) else raw
+            last = text.strip().splitlines()[-1:]
+            raise RuntimeError(f"bench compile: the {workload} run took over {TIMEOUT:.0f} s "
+                               f"(last: {last[0] if last else 'nothing'})") from None
         if not out.exists():
             raise RuntimeError(f"bench compile: the {workload} run failed "
                                f"(exit {proc.returncode}): {proc.stderr.strip()[-2000:]}")
@@ -146,10 +158,10 @@ def _cold_and_warm(workload: str, args: list[str]) -> dict:
     with tempfile.TemporaryDirectory() as cache:
         cold = _in_subprocess(workload, args, cache)
         warm = _in_subprocess(workload, args, cache)
-    cold.update({"warm_total_s": warm["cold_total_s"],
-                 "warm_first_launch_s": warm["first_launch_s"],
-                 "cold_over_warm": cold["cold_total_s"] / max(warm["cold_total_s"], 1e-9)})
-    return cold
+    figures = {"cold_wall_s": cold.pop("wall_s"), "warm_wall_s": warm["wall_s"],
+               "warm_first_launch_s": warm["compile_total_s"]}
+    figures["cold_over_warm"] = figures["cold_wall_s"] / max(figures["warm_wall_s"], 1e-9)
+    return figures | cold
 
 
 def run(quick: bool = False) -> dict:
