@@ -293,9 +293,10 @@ def _coarse(x: ti.template(), b: ti.template(), per: ti.template(), sweeps, sing
     ``sweeps`` lexicographic Gauss-Seidel sweeps, serially (one launch; the grid is tiny).
 
     nx, ny, nz: x's shape as run-time values. With the field's compile-time shape as the
-    loop bounds (a few cells), LLVM unrolls the loops inside the sweep loop, and its code
-    generation then ran for over 30 minutes on a 2³ level; with run-time bounds the kernel
-    compiles in about a second (the same loops in the same order)."""
+    loop bounds (a few cells, so LLVM may unroll the loops inside the sweep loop), LLVM's
+    code generation ran for over 30 minutes on a 2³ level (stack samples: DAGCombiner);
+    with run-time bounds the kernel compiles in about a second (the same loops, in the
+    same order)."""
     ti.loop_config(serialize=True)
     for _ in range(1):
         if singular:
