@@ -2,7 +2,9 @@
 
 Arrays are Taichi ndarrays, so each kernel compiles once per precision, however many levels
 and pools there are (a field argument would compile one copy per field). Interior loops run
-over ``ti.ndrange(n_blocks, B, B, B)`` with the block sizes as runtime arguments (no unrolled
+over ``ti.ndrange(n_blocks, B, B)`` rows with the k loop inside (a 4-D range costs three
+integer divisions per cell to unpack: the 7-point operator measured 49 ns per cell so), with
+the block sizes as runtime arguments (no unrolled
 shape-dependent loops: cold compiles stay short). Index tables come from `tifish.amr.ghosts`
 and `tifish.amr.transfer`.
 """
@@ -40,18 +42,20 @@ def ghost_fill(x: nd, parent: nd, rows: nd, ptr: nd, src: nd, from_parent: nd, w
 @ti.kernel
 def laplacian(x: nd, out: nd, nb: ti.i32, B: ti.i32, n: ti.i32, g: ti.i32, inv_h2: float):
     """out = ∇²x (7 points) on the interior cells (ghosts filled)."""
-    for s, i, j, k in ti.ndrange(nb, B, B, B):
-        idx = cell(s, i, j, k, n, g)
-        out[idx] = (nb_sum(x, idx, n) - 6.0 * x[idx]) * inv_h2
+    for s, i, j in ti.ndrange(nb, B, B):
+        for k in range(B):
+            idx = cell(s, i, j, k, n, g)
+            out[idx] = (nb_sum(x, idx, n) - 6.0 * x[idx]) * inv_h2
 
 
 @ti.kernel
 def residual(x: nd, rhs: nd, out: nd, nb: ti.i32, B: ti.i32, n: ti.i32, g: ti.i32,
              inv_h2: float):
     """out = rhs - ∇²x on the interior cells."""
-    for s, i, j, k in ti.ndrange(nb, B, B, B):
-        idx = cell(s, i, j, k, n, g)
-        out[idx] = rhs[idx] - (nb_sum(x, idx, n) - 6.0 * x[idx]) * inv_h2
+    for s, i, j in ti.ndrange(nb, B, B):
+        for k in range(B):
+            idx = cell(s, i, j, k, n, g)
+            out[idx] = rhs[idx] - (nb_sum(x, idx, n) - 6.0 * x[idx]) * inv_h2
 
 
 @ti.kernel
@@ -60,10 +64,11 @@ def smooth(x: nd, rhs: nd, color: ti.i32, nb: ti.i32, B: ti.i32, n: ti.i32, g: t
     """Gauss-Seidel half sweep of ∇²x = rhs on the cells with (i+j+k) % 2 == color (block
     origins are even, so this is the global colouring)."""
     half = B // 2
-    for s, i, j, kk in ti.ndrange(nb, B, B, half):
-        k = 2 * kk + ((i + j + color) & 1)
-        idx = cell(s, i, j, k, n, g)
-        x[idx] = (nb_sum(x, idx, n) - h2 * rhs[idx]) * (1.0 / 6.0)
+    for s, i, j in ti.ndrange(nb, B, B):
+        k0 = (i + j + color) & 1
+        for kk in range(half):
+            idx = cell(s, i, j, 2 * kk + k0, n, g)
+            x[idx] = (nb_sum(x, idx, n) - h2 * rhs[idx]) * (1.0 / 6.0)
 
 
 @ti.kernel
@@ -139,8 +144,9 @@ def block_sum(x: nd, mask: nd, partial: nd, nb: ti.i32, B: ti.i32, n: ti.i32, g:
 @ti.kernel
 def add_interior(x: nd, c: float, nb: ti.i32, B: ti.i32, n: ti.i32, g: ti.i32):
     """x += c on every interior cell."""
-    for s, i, j, k in ti.ndrange(nb, B, B, B):
-        x[cell(s, i, j, k, n, g)] += c
+    for s, i, j in ti.ndrange(nb, B, B):
+        for k in range(B):
+            x[cell(s, i, j, k, n, g)] += c
 
 
 @ti.kernel

@@ -36,12 +36,13 @@ def own_face(c, i0, j0, k0, B):
 def divergence(u0: nd, u1: nd, u2: nd, out: nd, lay: nd, nb: ti.i32, B: ti.i32, g: ti.i32,
                inv_h: float):
     """out = ∇·u at every interior cell, 1/s."""
-    for s, i0, j0, k0 in ti.ndrange(nb, B, B, B):
-        i, j, k = i0 + g, j0 + g, k0 + g
-        d = (u0[at(lay, 1, s, i + 1, j, k)] - u0[at(lay, 1, s, i, j, k)]
-             + u1[at(lay, 2, s, i, j + 1, k)] - u1[at(lay, 2, s, i, j, k)]
-             + u2[at(lay, 3, s, i, j, k + 1)] - u2[at(lay, 3, s, i, j, k)])
-        out[at(lay, 0, s, i, j, k)] = d * inv_h
+    for s, i0, j0 in ti.ndrange(nb, B, B):
+        for k0 in range(B):
+            i, j, k = i0 + g, j0 + g, k0 + g
+            d = (u0[at(lay, 1, s, i + 1, j, k)] - u0[at(lay, 1, s, i, j, k)]
+                 + u1[at(lay, 2, s, i, j + 1, k)] - u1[at(lay, 2, s, i, j, k)]
+                 + u2[at(lay, 3, s, i, j, k + 1)] - u2[at(lay, 3, s, i, j, k)])
+            out[at(lay, 0, s, i, j, k)] = d * inv_h
 
 
 @ti.kernel
@@ -49,12 +50,13 @@ def correct(f: nd, phi: nd, lay: nd, c: ti.template(), nb: ti.i32, B: ti.i32, g:
             coef: float):
     """f -= coef (φ[cell above] - φ[cell below]) on the own faces of component c."""
     e = unit(c)
-    for s, i0, j0, k0 in ti.ndrange(nb, B + 1, B + 1, B + 1):
-        if own_face(c, i0, j0, k0, B):
-            i, j, k = i0 + g, j0 + g, k0 + g
-            up = phi[at(lay, 0, s, i, j, k)]
-            dn = phi[at(lay, 0, s, i - e[0], j - e[1], k - e[2])]
-            f[at(lay, 1 + c, s, i, j, k)] -= coef * (up - dn)
+    for s, i0, j0 in ti.ndrange(nb, B + 1, B + 1):
+        for k0 in range(B + 1):
+            if own_face(c, i0, j0, k0, B):
+                i, j, k = i0 + g, j0 + g, k0 + g
+                up = phi[at(lay, 0, s, i, j, k)]
+                dn = phi[at(lay, 0, s, i - e[0], j - e[1], k - e[2])]
+                f[at(lay, 1 + c, s, i, j, k)] -= coef * (up - dn)
 
 
 @ti.kernel
@@ -63,38 +65,45 @@ def momentum_rhs(f: nd, g1: nd, g2: nd, H: nd, lay: nd, c: ti.template(), nb: ti
     """H = -∇·(u u_c) + ν∇²u_c (m/s²) on the own faces of component c; f = u_c, g1 and g2
     the components c+1 and c+2 (mod 3). The same discretisation as the uniform solver's
     `advection.rhs_at`: central advecting velocities, QUICK face values."""
-    rc = 1 + c
-    ec = unit(c)
-    for s, i0, j0, k0 in ti.ndrange(nb, B + 1, B + 1, B + 1):
-        if own_face(c, i0, j0, k0, B):
-            i, j, k = i0 + g, j0 + g, k0 + g
-            base = at(lay, rc, s, i, j, k)
-            fc = f[base]
-            conv = fc * 0.0
-            lap = fc * 0.0
-            for t in ti.static(range(3)):
-                a = ti.static((c + t) % 3)
-                sa = lay[rc, 1 + a]
-                fm1 = f[base - sa]
-                fp1 = f[base + sa]
-                fm2 = f[base - 2 * sa]
-                fp2 = f[base + 2 * sa]
-                al = fc * 0.0
-                au = fc * 0.0
-                if ti.static(t == 0):
-                    al = 0.5 * (fm1 + fc)
-                    au = 0.5 * (fc + fp1)
-                else:
-                    gr = 1 + a
-                    lo = at(lay, gr, s, i - ec[0], j - ec[1], k - ec[2])
-                    mid = at(lay, gr, s, i, j, k)
-                    ga = ti.static(g1 if t == 1 else g2)
-                    sg = lay[gr, 1 + a]
-                    al = 0.5 * (ga[lo] + ga[mid])
-                    au = 0.5 * (ga[lo + sg] + ga[mid + sg])
-                conv += au * quick(fm1, fc, fp1, fp2, au) - al * quick(fm2, fm1, fc, fp1, al)
-                lap += fp1 + fm1 - 2.0 * fc
-            H[base] = (nu * inv_h * lap - conv) * inv_h
+    rc = ti.static(1 + c)
+    ec = ti.static([1 if d == c else 0 for d in range(3)])
+    # the strides, read once (ndarray reads inside the loop are not hoisted)
+    sf = ti.Vector([lay[rc, 0], lay[rc, 1], lay[rc, 2], lay[rc, 3]])
+    r1 = ti.static(1 + (c + 1) % 3)
+    r2 = ti.static(1 + (c + 2) % 3)
+    s1 = ti.Vector([lay[r1, 0], lay[r1, 1], lay[r1, 2], lay[r1, 3]])
+    s2 = ti.Vector([lay[r2, 0], lay[r2, 1], lay[r2, 2], lay[r2, 3]])
+    for s, i0, j0 in ti.ndrange(nb, B + 1, B + 1):
+        for k0 in range(B + 1):
+            if own_face(c, i0, j0, k0, B):
+                i, j, k = i0 + g, j0 + g, k0 + g
+                base = s * sf[0] + i * sf[1] + j * sf[2] + k * sf[3]
+                fc = f[base]
+                conv = fc * 0.0
+                lap = fc * 0.0
+                for t in ti.static(range(3)):
+                    a = ti.static((c + t) % 3)
+                    sa = sf[1 + a]
+                    fm1 = f[base - sa]
+                    fp1 = f[base + sa]
+                    fm2 = f[base - 2 * sa]
+                    fp2 = f[base + 2 * sa]
+                    al = fc * 0.0
+                    au = fc * 0.0
+                    if ti.static(t == 0):
+                        al = 0.5 * (fm1 + fc)
+                        au = 0.5 * (fc + fp1)
+                    else:
+                        st = s1 if ti.static(t == 1) else s2
+                        mid = s * st[0] + i * st[1] + j * st[2] + k * st[3]
+                        lo = mid - (ec[0] * st[1] + ec[1] * st[2] + ec[2] * st[3])
+                        ga = ti.static(g1 if t == 1 else g2)
+                        sg = st[1 + a]
+                        al = 0.5 * (ga[lo] + ga[mid])
+                        au = 0.5 * (ga[lo + sg] + ga[mid + sg])
+                    conv += au * quick(fm1, fc, fp1, fp2, au) - al * quick(fm2, fm1, fc, fp1, al)
+                    lap += fp1 + fm1 - 2.0 * fc
+                H[base] = (nu * inv_h * lap - conv) * inv_h
 
 
 @ti.kernel
@@ -102,12 +111,13 @@ def ab2_update(f: nd, h_new: nd, h_old: nd, p: nd, lay: nd, c: ti.template(), nb
                B: ti.i32, g: ti.i32, a_new: float, a_old: float, g_p: float):
     """f += a_new H_new - a_old H_old - g_p (p[above] - p[below]) on the own faces of c."""
     e = unit(c)
-    for s, i0, j0, k0 in ti.ndrange(nb, B + 1, B + 1, B + 1):
-        if own_face(c, i0, j0, k0, B):
-            i, j, k = i0 + g, j0 + g, k0 + g
-            idx = at(lay, 1 + c, s, i, j, k)
-            dp = p[at(lay, 0, s, i, j, k)] - p[at(lay, 0, s, i - e[0], j - e[1], k - e[2])]
-            f[idx] += a_new * h_new[idx] - a_old * h_old[idx] - g_p * dp
+    for s, i0, j0 in ti.ndrange(nb, B + 1, B + 1):
+        for k0 in range(B + 1):
+            if own_face(c, i0, j0, k0, B):
+                i, j, k = i0 + g, j0 + g, k0 + g
+                idx = at(lay, 1 + c, s, i, j, k)
+                dp = p[at(lay, 0, s, i, j, k)] - p[at(lay, 0, s, i - e[0], j - e[1], k - e[2])]
+                f[idx] += a_new * h_new[idx] - a_old * h_old[idx] - g_p * dp
 
 
 @ti.kernel
