@@ -8,7 +8,8 @@ One step (t^n → t^n + dt), one dt for all levels (no subcycling), as the unifo
              coarse-fine boundary, interpolated from the coarser level;
 2. force     the forcing hook (the immersed boundary acts on the finest level);
 3. project   fine faces restricted onto the coarse faces they cover (fine faces are
-             authoritative), ∇²ψ = ∇·u* on the composite grid (`CompositePoisson`);
+             authoritative), ∇²ψ = ∇·u* on the composite grid (`CompositePoisson`, FAC
+             cycles warm-started from the last ψ, BiCGStab if they stall);
 4. correct   u^{n+1} = u* - ∇ψ (fine faces at coarse-fine boundaries with the quadratic
              ghosts of the composite operator, so the composite divergence vanishes to the
              solver's tolerance), then restricted again; p^{n+1} = p^n + ρ ψ / dt.
@@ -144,12 +145,14 @@ class AMRFlow:
             self._divergence(self.div)
         with self._phase("solve"):
             rtol, atol = self.tolerance, 0.0
+            if dt is None:   # initial conditions: to the precision's floor
+                rtol = min(rtol, 1e-6 if self.dtype == ti.f32 else 1e-13)
             if self.velocity_scale is not None and dt is not None:
                 rtol = 0.0
                 atol = (self.tolerance * self.velocity_scale / self.hier.finest.h
                         * math.sqrt(self.poisson.volume))
-            self.last_residual = self.poisson.solve(self.div, self.psi, rtol=rtol, atol=atol,
-                                                    max_iterations=60)
+            self.last_residual = self.poisson.solve_fac(self.div, self.psi, rtol=rtol,
+                                                        atol=atol, max_cycles=60)
         self.last_iterations = self.poisson.last_iterations
         for lf, psi in zip(self.levels, self.psi):
             lay = lf.layout

@@ -275,7 +275,13 @@ class CompositePoisson:
         Returns ‖r‖; ``last_iterations``, ``last_vcycles`` and ``last_history`` (‖r‖ after
         each half iteration) tell how it went. x's mean is removed at the end."""
         self.remove_mean(b)
-        vec = {k: self.new_vector() for k in ("r", "r0", "p", "v", "ph", "s", "sh", "t")}
+        if not hasattr(self, "_krylov"):
+            self._krylov = {k: self.new_vector()
+                            for k in ("r", "r0", "p", "v", "ph", "s", "sh", "t")}
+        vec = self._krylov
+        for k in ("p", "v"):
+            for a in vec[k]:
+                a.fill(0)
         r, r0, p, v, ph, s, sh, t = (vec[k] for k in ("r", "r0", "p", "v", "ph", "s", "sh",
                                                       "t"))
         bnorm = math.sqrt(self.dot(b, b))
@@ -319,6 +325,38 @@ class CompositePoisson:
         self.synchronise(x, "all")
         self.last_iterations, self.last_vcycles = it, vcycles
         return res
+
+    def solve_fac(self, b: list, x: list, rtol: float = 1e-10, atol: float = 0.0,
+                  max_cycles: int = 20) -> float:
+        """FAC cycles x += V(b - L x) from x until ‖r‖ ≤ max(rtol ‖b‖, atol); falls back to
+        `solve` (BiCGStab) if a cycle reduces the residual by less than half. One V-cycle and
+        one operator per cycle, where a BiCGStab iteration takes two of each: the projection
+        of a time step, warm-started, usually needs one or two cycles."""
+        self.remove_mean(b)
+        r, z = self._scratch_pair()
+        target = max(rtol * math.sqrt(self.dot(b, b)), atol)
+        res = self.residual_norm(x, b, r)
+        self.last_history = [res]
+        cycles = 0
+        while res > target and cycles < max_cycles:
+            self.vcycle(r, z)
+            self.axpby(x, z, x, 1.0, 1.0)
+            cycles += 1
+            new = self.residual_norm(x, b, r)
+            self.last_history.append(new)
+            if new > 0.5 * res:
+                self.last_vcycles = cycles
+                return self.solve(b, x, rtol=rtol, atol=atol)
+            res = new
+        self.remove_mean(x)
+        self.synchronise(x, "all")
+        self.last_iterations = self.last_vcycles = cycles
+        return res
+
+    def _scratch_pair(self):
+        if not hasattr(self, "_pair"):
+            self._pair = (self.new_vector(), self.new_vector())
+        return self._pair
 
     def fac_solve(self, b: list, x: list, cycles: int) -> list[float]:
         """FAC alone as a stationary iteration, x += V(b - L x); returns ‖r‖ per cycle."""
