@@ -336,6 +336,10 @@ class CompositePoisson:
         r, z = self._scratch_pair()
         target = max(rtol * math.sqrt(self.dot(b, b)), atol)
         res = self.residual_norm(x, b, r)
+        if target < 1e-4 * res:
+            # a deep solve: BiCGStab's two V-cycles per iteration reduce the residual more per
+            # V-cycle than FAC alone (measured on amr-tgv: 8.8 against 12 per step at 1e-10)
+            return self.solve(b, x, rtol=rtol, atol=atol)
         self.last_history = [res]
         cycles = 0
         while res > target and cycles < max_cycles:
