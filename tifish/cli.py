@@ -128,11 +128,21 @@ def _write(seq, output: str) -> None:
 @click.option("--cycles", type=float, default=3.0, show_default=True, help="Number of tail beats.")
 @click.option("--speed", type=float, default=8.0, show_default=True, help="Final centre-of-mass speed, ℓ/s.")
 @click.option("--ramp-cycles", type=float, default=1.0, show_default=True, help="Tail beats of ramp-up from rest.")
-def synth_steady(output: str, **options) -> None:
+@click.option("--free", is_flag=True, help="Swim freely (flow simulation): the fluid forces move the body, "
+              "--speed is ignored. Without it the centre of mass follows a prescribed straight path.")
+@click.option("--preset", default="ci", show_default=True, help="With --free: the simulate preset.")
+@click.option("--arch", type=click.Choice(["auto", "cpu", "gpu"]), default="auto", show_default=True,
+              help="With --free: where the flow runs.")
+def synth_steady(output: str, free: bool, preset: str, arch: str, **options) -> None:
     """Steady swimming: a travelling curvature wave with inertial recoil."""
     from tifish.synth.steady import steady_swimmer
 
-    _write(steady_swimmer(**options), output)
+    if not free:
+        _write(steady_swimmer(**options), output)
+        return
+    from tifish.free_run import free_steady_swimmer
+
+    _write(free_steady_swimmer(preset=preset, arch=arch, quiet=False, **options), output)
 
 
 @synth.command("faststart")
@@ -178,8 +188,13 @@ def dynamics(sequence: str, forces: str, output: str, method: str) -> None:
               help="Live or saved rerun view.")
 @click.option("--rerun-target", default=None, help="File (.rrd) for save, URL for connect.")
 @click.option("--show-points", is_flag=True, help="Also stream the Lagrangian points.")
+@click.option("--free", is_flag=True, help="Free swimming: the fluid forces move the body; "
+              "the swum motion is written as a new seq.h5.")
+@click.option("--swum", "swum_path", type=click.Path(), default=None,
+              help="With --free: the swum seq.h5 (default: <results name>.free.h5).")
+@click.option("--six-dof", is_flag=True, help="With --free: all six degrees of freedom (default planar x, y, yaw).")
 def simulate(sequence, output, preset, arch, precision, config_path, resume, quiet, rerun_mode,
-             rerun_target, show_points) -> None:
+             rerun_target, show_points, free, swum_path, six_dof) -> None:
     """Kinematics to bending moments: flow, skin stress, beam, power -> results.h5."""
     from tifish.run_loop import FlowDiverged
     from tifish.simulate import simulate as run
@@ -190,7 +205,8 @@ def simulate(sequence, output, preset, arch, precision, config_path, resume, qui
     overrides = {"precision": precision} if precision else None
     try:
         out = run(sequence, output, preset=preset, arch=arch, config_path=config_path, resume=resume,
-                  quiet=quiet, rerun=rerun, overrides=overrides, show_points=show_points)
+                  quiet=quiet, rerun=rerun, overrides=overrides, show_points=show_points,
+                  free=free, swum_path=swum_path, six_dof=six_dof)
     except KeyboardInterrupt:
         click.echo("tifish: interrupted; checkpoint written, continue with --resume", err=True)
         sys.exit(130)
@@ -199,6 +215,8 @@ def simulate(sequence, output, preset, arch, precision, config_path, resume, qui
         sys.exit(1)
     click.echo(f"wrote {out['output']}: {out['frames']} frames, {out['steps']} steps, "
                f"{out['cells']} cells, {out['wall_s']:.1f} s on {out['arch']}")
+    if "swum" in out:
+        click.echo(f"wrote {out['swum']}: the swum motion (seq.h5)")
 
 
 @main.command()

@@ -37,10 +37,8 @@ class FlowRun:
         from tifish.body.cloud import BodyCloud, ib_inset
         from tifish.flow.boundary import Boundary
         from tifish.flow.grid import Grid
-        from tifish.flow.ib import ImmersedBody
         from tifish.flow.solver import FlowSolver
         from tifish.forces.traction import SkinStress
-        from tifish.simulate import motion_domain
 
         self.kin = kin
         self.cfg = cfg
@@ -48,7 +46,7 @@ class FlowRun:
         h = cfg.cell_size(length)
         self.t_start = float(kin.seq.time[0])
         self.t_end = float(kin.seq.time[-1] if cfg.duration is None else self.t_start + cfg.duration)
-        self.domain = motion_domain(kin, h, cfg.margin * length, self.t_end)
+        self.domain = self._domain(kin, h)
         grid = Grid(self.domain.shape, h, tuple(self.domain.origin))
         self.solver = FlowSolver(grid, cfg.density, cfg.viscosity, Boundary.closed_box(),
                                  tolerance=cfg.pressure_tolerance)
@@ -56,10 +54,10 @@ class FlowRun:
         cloud = BodyCloud(kin, spacing, inset=ib_inset(spacing, h))
         s_fine = np.linspace(0.0, length, 2001)
         volume = float(np.trapezoid(kin.morphology.area(s_fine), s_fine))
-        self.body = ImmersedBody.from_cloud(cloud, volume)
         self.cloud = cloud
+        self.body = self._make_body(cloud, volume)
         self.solver.forcings = [self.body]
-        self.stress = SkinStress(self.solver, kin, offset=cfg.skin_offset * h)
+        self.stress = SkinStress(self.solver, self.stress_kinematics(), offset=cfg.skin_offset * h)
         n_out = int(np.floor((self.t_end - self.t_start) / cfg.output_interval + 1e-9)) + 1
         self.output_times = self.t_start + cfg.output_interval * np.arange(n_out)
         self.solver.time = self.t_start
@@ -70,6 +68,21 @@ class FlowRun:
         self.next_output = 0
         self.body_speed = float(np.max(np.linalg.norm(
             kin.centreline_world(np.linspace(self.t_start, self.t_end, 200), 1), axis=-1)))
+
+    # --- hooks (a free-swimming run, tifish.free_run, overrides these) ----------------------
+    def _domain(self, kin, h: float):
+        from tifish.simulate import motion_domain
+
+        return motion_domain(kin, h, self.cfg.margin * kin.length, self.t_end)
+
+    def _make_body(self, cloud, volume: float):
+        from tifish.flow.ib import ImmersedBody
+
+        return ImmersedBody.from_cloud(cloud, volume)
+
+    def stress_kinematics(self):
+        """The kinematics the skin stress is sampled on (the prescribed motion)."""
+        return self.kin
 
     # --- stepping ------------------------------------------------------------------------
     @property
@@ -166,6 +179,12 @@ class FlowRun:
         time = self.output_times[:n]
         force = np.asarray(self.frames["force"])
         data, _ = compute(self.kin, time, force, np.zeros(force.shape[:2]))
+        data.update(self._fluid_datasets(n))
+        return data
+
+    def _fluid_datasets(self, n: int) -> dict[str, np.ndarray]:
+        """The flow's own datasets of results.h5 for the first n frames."""
+        data = {}
         data["fluid/pressure_force"] = np.asarray(self.frames["pressure_force"])
         data["fluid/viscous_force"] = np.asarray(self.frames["viscous_force"])
         data["fluid/skin_total_force"] = np.asarray(self.frames["total_force"])

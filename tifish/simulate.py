@@ -109,7 +109,8 @@ def prepare(sequence_path: str | os.PathLike, output_path: str | os.PathLike | N
 def simulate(sequence_path: str | os.PathLike, output_path: str | os.PathLike | None = None,
              preset: str = "ci", arch: str = "auto", config_path: str | os.PathLike | None = None,
              resume: bool = False, quiet: bool = False, rerun: tuple[str, str | None] | None = None,
-             overrides: dict | None = None, show_points: bool = False) -> dict:
+             overrides: dict | None = None, show_points: bool = False, free: bool = False,
+             swum_path: str | os.PathLike | None = None, six_dof: bool = False) -> dict:
     """Run the whole pipeline on one sequence and write results.h5.
 
     sequence_path: seq.h5. output_path: results.h5 (default: beside the sequence,
@@ -117,13 +118,24 @@ def simulate(sequence_path: str | os.PathLike, output_path: str | os.PathLike | 
     cpu | gpu. config_path: TOML overriding preset fields. resume: continue from the
     checkpoint beside the output. quiet: no progress bar. rerun: (mode, target) with mode
     spawn | save | connect | serve. overrides: preset fields set from Python.
-    Returns a summary dict (output, frames, steps, wall_s, cells, arch, key).
+    free: let the body swim (`tifish.free_run`): the sequence gives the body-frame deformation
+    and the first pose, the fluid forces the rigid motion (planar, or all six degrees of
+    freedom with ``six_dof``); the swum motion is written as a new seq.h5 to ``swum_path``
+    (default ``<name>.free.h5`` beside the results). Free runs write no checkpoints yet.
+    Returns a summary dict (output, frames, steps, wall_s, cells, arch, key; swum for free).
     """
     from tifish.runtime import init
 
     seq, cfg, out = prepare(sequence_path, output_path, preset, config_path, overrides)
+    if free and resume:
+        raise InputError("--resume", "", "free-swimming runs write no checkpoints yet")
+    swum = None
+    if free:
+        swum = Path(swum_path) if swum_path is not None else out.with_name(
+            out.name.removesuffix(".h5").removesuffix(".results") + ".free.h5")
+        _check_output(swum)
     seq_hash = file_sha256(sequence_path)
-    key = run_key(seq_hash, cfg)
+    key = run_key(seq_hash, cfg) + (":free6" if six_dof else ":free" if free else "")
     info = init(arch=arch, precision=cfg.precision, quiet=quiet)
 
     from tifish.body.kinematics import BodyKinematics
@@ -131,7 +143,12 @@ def simulate(sequence_path: str | os.PathLike, output_path: str | os.PathLike | 
     from tifish.run_loop import FlowRun
 
     kin = BodyKinematics(seq)
-    run = FlowRun(kin, cfg)
+    if free:
+        from tifish.free_run import FreeFlowRun
+
+        run = FreeFlowRun(kin, cfg, six_dof=six_dof)
+    else:
+        run = FlowRun(kin, cfg)
     ckpt = checkpoint_path(out)
     if resume:
         arrays, meta = load_checkpoint(ckpt)
@@ -161,7 +178,9 @@ def simulate(sequence_path: str | os.PathLike, output_path: str | os.PathLike | 
             if progress is not None:
                 progress.update(run.time, run.steps, run.wall_s)
             now = _time.perf_counter()
-            if interrupted["flag"] or now - last_ckpt >= cfg.checkpoint_every:
+            if free and interrupted["flag"]:
+                raise KeyboardInterrupt
+            if not free and (interrupted["flag"] or now - last_ckpt >= cfg.checkpoint_every):
                 arrays, meta = run.capture()
                 meta["key"] = key
                 save_checkpoint(ckpt, arrays, meta)
@@ -185,12 +204,20 @@ def simulate(sequence_path: str | os.PathLike, output_path: str | os.PathLike | 
              "sequence_sha256": seq_hash, "key": key, "length": float(seq.length),
              "age_dpf": seq.age_dpf, "domain_origin": run.domain.origin.tolist(),
              "domain_shape": list(run.domain.shape), "cell_size": run.domain.h, "steps": run.steps}
+    summary = {}
+    if free:
+        from tifish.io.sequence import write_sequence
+
+        attrs["free"] = "six_dof" if six_dof else "planar"
+        write_sequence(swum, run.swum_sequence(
+            f"tifish simulate --free ({attrs['free']}, preset {cfg.name}) of {attrs['sequence']}"))
+        summary["swum"] = str(swum)
     write_results(out, data, attrs, seq.morphology)
     if ckpt.exists():
         ckpt.unlink()
     return {"output": str(out), "frames": int(len(data["time"])), "steps": int(run.steps),
             "wall_s": float(run.wall_s), "cells": int(np.prod(run.domain.shape)),
-            "arch": attrs["arch"], "key": key}
+            "arch": attrs["arch"], "key": key, **summary}
 
 
 def _open_rerun(rerun, show_points: bool):

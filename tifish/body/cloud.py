@@ -337,6 +337,14 @@ class BodyCloud:
 
     def velocities(self, t: float) -> np.ndarray:
         """World velocities (P,3) of the points at time t (s), m/s: V = ṗ + R(ω×x + ẋ)."""
+        x, xd = self.head_motion(t)
+        hf = self.kin.head_frame(float(t))
+        rel = np.cross(hf.omega, x) + xd
+        return rel @ hf.rotation.T + hf.velocity
+
+    def head_motion(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """Head-frame positions x (P,3) m and their head-frame rates ẋ (P,3) m/s at t (s): the
+        deformation alone, without the head frame's own motion."""
         c = self._sections(t, 1)
         sel = self._pidx
         r, rd = c.r[sel], c.r_dot[sel]
@@ -349,6 +357,4 @@ class BodyCloud:
         # d/dt of η n(θ) = −η θ̇ (cos θ, sin θ); ζ ẑ is fixed in the head frame.
         xd[:, 0] = rd[:, 0] - self.lateral * thd * np.cos(th)
         xd[:, 1] = rd[:, 1] - self.lateral * thd * np.sin(th)
-        hf = self.kin.head_frame(float(t))
-        rel = np.cross(hf.omega, x) + xd
-        return rel @ hf.rotation.T + hf.velocity
+        return x, xd

@@ -1,0 +1,66 @@
+"""Tests of tifish.body.free: the ConstraintIB free-body coupling."""
+import numpy as np
+import pytest
+
+import tifish
+from tifish.body.free import ALL_SIX, FreeBody, inertia_tensor, rigid_shape, rotation_quaternion
+from tifish.body.sphere import sphere_cloud
+
+
+def test_inertia_of_a_sphere_cloud_is_two_fifths_v_r_squared():
+    pos, vol = sphere_cloud(0.5, 0.05)
+    inertia = inertia_tensor(pos, vol)
+    exact = 0.4 * (4.0 / 3.0 * np.pi * 0.5 ** 3) * 0.25    # (2/5) V R², volume-weighted
+    assert np.allclose(np.diag(inertia), exact, rtol=0.01)
+    assert np.max(np.abs(inertia - np.diag(np.diag(inertia)))) < 1e-3 * exact
+
+
+def test_rotation_quaternion_turns_x_into_y_by_a_quarter_turn_about_z():
+    from tifish.body.centreline import quat_to_matrix
+
+    R = quat_to_matrix(rotation_quaternion([0.0, 0.0, 0.5 * np.pi]))
+    assert np.allclose(R @ [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], atol=1e-12)
+
+
+def _released_sphere(ratio: float, steps: int, dt: float = 0.01, d_over_h: float = 8.0):
+    """A sphere (D = 1 m) released from rest under g = 1 m/s² (down) at the centre of a closed
+    box 4 D wide of nearly inviscid fluid (ρf = 1): returns (times, vertical velocities)."""
+    tifish.init(arch="cpu", quiet=True)
+    from tifish.flow.boundary import Boundary
+    from tifish.flow.grid import Grid
+    from tifish.flow.ib import RETRACTION
+    from tifish.flow.solver import FlowSolver
+
+    h = 1.0 / d_over_h
+    n = int(round(4.0 / h))
+    solver = FlowSolver(Grid((n, n, n), h, (-2.0, -2.0, -2.0)), 1.0, 1e-3, Boundary.closed_box(),
+                        tolerance=1e-6)
+    pos, vol = sphere_cloud(0.5, 0.75 * h, retraction=RETRACTION * h)
+    body = FreeBody(rigid_shape(pos), vol, 0.0, (0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0), ratio,
+                    gravity=(0.0, 0.0, -1.0), translation=ALL_SIX[0], rotation=ALL_SIX[1])
+    solver.forcings.append(body)
+    t, w = [], []
+    for _ in range(steps):
+        solver.step(dt)
+        t.append(solver.time)
+        w.append(body.velocity[2])
+    return np.array(t), np.array(w), body
+
+
+def test_a_heavy_sphere_starts_with_the_added_mass_acceleration():
+    """Potential flow: a sphere released from rest accelerates at (ρ − 1)/(ρ + ½) g (added
+    mass ½ ρf V); drag and the Basset force are negligible over the first 0.1 s at ν = 1e-3.
+    A closed box 4 D wide raises the added mass a few per cent (the wall images)."""
+    ratio = 2.0
+    t, w, body = _released_sphere(ratio, 10)
+    accel = -w[-1] / t[-1]
+    expected = (ratio - 1.0) / (ratio + 0.5)
+    assert accel == pytest.approx(expected, rel=0.06)
+    assert np.max(np.abs(body.angular_velocity)) < 1e-3 * abs(w[-1])
+    assert np.abs(body.velocity[:2]).max() < 1e-3 * abs(w[-1])
+
+
+def test_a_neutrally_buoyant_sphere_stays_at_rest_under_gravity():
+    t, w, body = _released_sphere(1.0, 3)
+    assert np.max(np.abs(w)) < 1e-9
+    assert np.allclose(body.position, 0.0, atol=1e-12)

@@ -1,0 +1,118 @@
+"""Validation `free-larva`: the 3 dpf steady wave swimming freely from rest, then the swum motion
+prescribed.
+
+1. `tifish simulate --free` (planar, density ratio 1) of the steady swimmer's curvature wave
+   (`tifish.synth.steady`, 50 Hz, ramped over the first beat) for ``cycles`` beats, from rest in
+   water at rest. Over the last beat: ``speed`` (centre-of-mass displacement / beat time, ℓ/s),
+   ``yaw_amplitude`` (half the peak-to-peak head yaw, rad), ``lateral_recoil`` (half the
+   peak-to-peak centre-of-mass excursion across the mean path, ℓ), ``momentum_error``
+   (max |∫ f ds − m dV_c/dt| / max |m dV_c/dt|, world x-y, the skin-stress force against the
+   swum centre-of-mass acceleration) and ``torque_error`` (the torque about the centre of mass
+   against dL/dt, same normalisation).
+2. The swum seq.h5 through the prescribed `simulate` on the same grid: ``m_rel_diff`` (peak |M|
+   prescribed vs free, relative to free), ``beam_residual_rms`` of that run, the M/κ wave-speed
+   ratio, the beat-mean fluid and kinetic powers (``fluid_power``, ``kinetic_power``, W).
+
+Published speeds to compare with: about 8 ℓ/s for a 3 dpf cyclic swimmer (Müller & van Leeuwen
+2004, J Exp Biol 207), 7–21 ℓ/s in self-propelled CFD of 3 and 5 dpf larvae (Li et al. 2012,
+J Exp Biol 215). Must show: the free run stays finite to the end, m_rel_diff ≤ 0.02,
+beam_residual_rms ≤ 0.05.
+"""
+from __future__ import annotations
+
+import os
+import tempfile
+
+import numpy as np
+
+from tifish.validate.larva_reference import FREQUENCY, reference_metrics
+
+PRESETS = {
+    "quick": {"cycles": 3.0, "cells_per_length": 16.0, "margin": 0.4},
+    "full": {"cycles": 6.0, "cells_per_length": 28.0, "margin": 0.6},
+}
+
+
+def last_beat(time: np.ndarray, frequency: float = FREQUENCY) -> np.ndarray:
+    return time >= time[-1] - 1.0 / frequency - 1e-12
+
+
+def swim_metrics(kin, frequency: float = FREQUENCY) -> dict:
+    """Speed, yaw amplitude and lateral recoil over the last beat of the swum kinematics."""
+    t = np.linspace(kin.t_end - 1.0 / frequency, kin.t_end, 201)
+    com = kin.com_position(t)[:, :2]
+    travel = com[-1] - com[0]
+    along = travel / max(np.linalg.norm(travel), 1e-300)
+    across = np.array([-along[1], along[0]])
+    yaw = np.unwrap(np.arctan2(*kin.head_frame(t).rotation[:, 1::-1, 0].T))
+    lateral = (com - com[0]) @ across
+    return {"speed": float(np.linalg.norm(travel) * frequency / kin.length),
+            "yaw_amplitude": float(0.5 * np.ptp(yaw)),
+            "lateral_recoil": float(0.5 * np.ptp(lateral) / kin.length)}
+
+
+def balance_errors(res, kin, frequency: float = FREQUENCY) -> dict:
+    """Total skin force and torque against the swum body's momentum changes (last beat)."""
+    time = res["time"]
+    sel = last_beat(time, frequency)
+    t = time[sel]
+    m_a = kin.mass * kin.com_acceleration(t)[:, :2]
+    force = res["fluid/total_force"][sel][:, :2]
+    eps = 1e-6 / frequency
+    dldt = (kin.angular_momentum(np.clip(t + eps, kin.t_start, kin.t_end))
+            - kin.angular_momentum(np.clip(t - eps, kin.t_start, kin.t_end))) / (2 * eps)
+    torque = res["fluid/total_torque"][sel][:, 2]
+    return {"momentum_error": float(np.max(np.linalg.norm(force - m_a, axis=1))
+                                    / np.max(np.linalg.norm(m_a, axis=1))),
+            "torque_error": float(np.max(np.abs(torque - dldt[:, 2])) / np.max(np.abs(dldt[:, 2])))}
+
+
+def run(preset: str = "quick") -> dict:
+    """Validation case `free-larva` (docs/interfaces.md contract)."""
+    from tifish.body.kinematics import BodyKinematics
+    from tifish.io.results import read_results
+    from tifish.io.sequence import read_sequence, write_sequence
+    from tifish.simulate import simulate
+    from tifish.synth.steady import steady_swimmer
+
+    if preset not in PRESETS:
+        raise ValueError(f"free-larva: preset must be one of {sorted(PRESETS)}")
+    p = PRESETS[preset]
+    over = {"cells_per_length": p["cells_per_length"], "margin": p["margin"],
+            "output_interval": 2.5e-4, "checkpoint_every": 1e9}
+    with tempfile.TemporaryDirectory() as tmp:
+        prescribed = os.path.join(tmp, "steady.h5")
+        write_sequence(prescribed, steady_swimmer(frequency=FREQUENCY, cycles=p["cycles"]))
+        swum = os.path.join(tmp, "swum.h5")
+        free = simulate(prescribed, os.path.join(tmp, "free.h5"), preset="ci", quiet=True,
+                        overrides=over, free=True, swum_path=swum)
+        res_free = read_results(free["output"])
+        kin = BodyKinematics(read_sequence(swum))
+        again = simulate(swum, os.path.join(tmp, "again.h5"), preset="ci", quiet=True,
+                         overrides=over)
+        res_again = read_results(again["output"])
+    metrics = swim_metrics(kin)
+    metrics.update(balance_errors(res_free, kin))
+    ref_free, ref_again = reference_metrics(res_free), reference_metrics(res_again)
+    metrics["m_rel_diff"] = abs(ref_again["M_peak"] / ref_free["M_peak"] - 1.0)
+    metrics["M_peak_free"], metrics["M_peak_prescribed"] = ref_free["M_peak"], ref_again["M_peak"]
+    metrics["beam_residual_rms"] = ref_again["residual_rms"]
+    metrics["beam_residual_rms_free_run"] = ref_free["residual_rms"]
+    metrics["M_wave_speed_over_curvature_wave_speed"] = \
+        ref_again["M_wave_speed_over_curvature_wave_speed"]
+    sel = last_beat(res_again["time"])
+    t = res_again["time"][sel]
+    for name in ("fluid", "kinetic"):
+        key = f"power/{name}"
+        if key in res_again:
+            total = np.trapezoid(res_again[key][sel], res_again["s"], axis=1)
+            metrics[f"{name}_power"] = float(np.trapezoid(total, t) / (t[-1] - t[0]))
+    metrics.update({"steps_free": free["steps"], "cells": free["cells"],
+                    "wall_s_free": free["wall_s"], "wall_s_prescribed": again["wall_s"],
+                    "cycles": p["cycles"], "cells_per_length": p["cells_per_length"]})
+    stable = bool(np.all(np.isfinite(res_free["beam/M"])))
+    passed = stable and metrics["m_rel_diff"] <= 0.02 and metrics["beam_residual_rms"] <= 0.05
+    reference = {"speed_published": {"Muller_vanLeeuwen_2004": 8.0, "Li_et_al_2012": [7.0, 21.0]},
+                 "m_rel_diff_max": 0.02, "beam_residual_rms_max": 0.05,
+                 "paper_M_wave_speed_ratio": 2.15}
+    return {"metrics": metrics, "reference": reference, "passed": passed}
