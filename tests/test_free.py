@@ -22,19 +22,21 @@ def test_rotation_quaternion_turns_x_into_y_by_a_quarter_turn_about_z():
     assert np.allclose(R @ [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], atol=1e-12)
 
 
-def _released_sphere(ratio: float, steps: int, dt: float = 0.01, d_over_h: float = 8.0):
-    """A sphere (D = 1 m) released from rest under g = 1 m/s² (down) at the centre of a closed
-    box 4 D wide of nearly inviscid fluid (ρf = 1): returns (times, vertical velocities)."""
+def _released_sphere(ratio: float, steps: int, dt: float = 0.01):
+    """A sphere (D = 1 m, D/h = 6) released from rest under g = 1 m/s² (down) at the centre of
+    a closed box of 40 x 40 x 64 cells (6.7 D x 6.7 D x 10.7 D: the grid of the settling-sphere
+    quick case, so the two share their compiled kernels) of nearly inviscid fluid (ρf = 1):
+    returns (times, vertical velocities, body)."""
     tifish.init(arch="cpu", quiet=True)
     from tifish.flow.boundary import Boundary
     from tifish.flow.grid import Grid
     from tifish.flow.ib import RETRACTION
     from tifish.flow.solver import FlowSolver
 
-    h = 1.0 / d_over_h
-    n = int(round(4.0 / h))
-    solver = FlowSolver(Grid((n, n, n), h, (-2.0, -2.0, -2.0)), 1.0, 1e-3, Boundary.closed_box(),
-                        tolerance=1e-6)
+    h = 1.0 / 6.0
+    shape = (40, 40, 64)
+    origin = tuple(-0.5 * n * h for n in shape)
+    solver = FlowSolver(Grid(shape, h, origin), 1.0, 1e-3, Boundary.closed_box(), tolerance=1e-6)
     pos, vol = sphere_cloud(0.5, 0.75 * h, retraction=RETRACTION * h)
     body = FreeBody(rigid_shape(pos), vol, 0.0, (0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0), ratio,
                     gravity=(0.0, 0.0, -1.0), translation=ALL_SIX[0], rotation=ALL_SIX[1])
@@ -50,7 +52,7 @@ def _released_sphere(ratio: float, steps: int, dt: float = 0.01, d_over_h: float
 def test_a_heavy_sphere_starts_with_the_added_mass_acceleration():
     """Potential flow: a sphere released from rest accelerates at (ρ − 1)/(ρ + ½) g (added
     mass ½ ρf V); drag and the Basset force are negligible over the first 0.1 s at ν = 1e-3.
-    A closed box 4 D wide raises the added mass a few per cent (the wall images)."""
+    The closed box's walls 3.3 D away raise the added mass by about a per cent."""
     ratio = 2.0
     t, w, body = _released_sphere(ratio, 10)
     accel = -w[-1] / t[-1]

@@ -16,6 +16,10 @@ a straight line in the world direction ``heading`` with speed U(t) = U smoothste
 (default U = 8 ℓ/s), and the angular momentum about the centre of mass is zero, including the
 sections' own rotational inertia ρI (see `tifish.synth.common`). The initial yaw is chosen so the
 head's mean direction over the last tail beat points along ``heading``.
+
+This prescribed straight path is not free swimming: the fluid forces it produces need not
+balance the body's momentum change. `tifish.free_run.free_steady_swimmer` (``tifish synth
+steady --free``) lets the same curvature wave swim freely in a flow simulation instead.
 """
 from __future__ import annotations
 

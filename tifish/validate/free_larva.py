@@ -1,7 +1,8 @@
 """Validation `free-larva`: the 3 dpf steady wave swimming freely from rest, then the swum motion
 prescribed.
 
-1. `tifish simulate --free` (planar, density ratio 1) of the steady swimmer's curvature wave
+1. A free run (`tifish.free_run.FreeFlowRun`, what `simulate --free` runs; planar, density
+   ratio 1) of the steady swimmer's curvature wave
    (`tifish.synth.steady`, 50 Hz, ramped over the first beat) for ``cycles`` beats, from rest in
    water at rest. Over the last beat: ``speed`` (centre-of-mass displacement / beat time, ℓ/s),
    ``yaw_amplitude`` (half the peak-to-peak head yaw, rad), ``lateral_recoil`` (half the
@@ -19,9 +20,6 @@ J Exp Biol 215). Must show: the free run stays finite to the end, m_rel_diff ≤
 beam_residual_rms ≤ 0.05.
 """
 from __future__ import annotations
-
-import os
-import tempfile
 
 import numpy as np
 
@@ -67,30 +65,46 @@ def balance_errors(res, kin, frequency: float = FREQUENCY) -> dict:
             "torque_error": float(np.max(np.abs(torque - dldt[:, 2])) / np.max(np.abs(dldt[:, 2])))}
 
 
+def run_to_end(run) -> dict:
+    """Step a FlowRun (or FreeFlowRun) through all its output times; its results datasets."""
+    while not run.finished:
+        run.advance_to_next_output()
+    return run.results()
+
+
 def run(preset: str = "quick") -> dict:
     """Validation case `free-larva` (docs/interfaces.md contract)."""
+    import time
+
+    from tifish import runtime
     from tifish.body.kinematics import BodyKinematics
-    from tifish.io.results import read_results
-    from tifish.io.sequence import read_sequence, write_sequence
-    from tifish.simulate import simulate
+    from tifish.config import load_preset
+    from tifish.free_run import FreeFlowRun
+    from tifish.run_loop import FlowRun
     from tifish.synth.steady import steady_swimmer
 
     if preset not in PRESETS:
         raise ValueError(f"free-larva: preset must be one of {sorted(PRESETS)}")
+    if runtime.current() is None:
+        runtime.init(quiet=True)
     p = PRESETS[preset]
-    over = {"cells_per_length": p["cells_per_length"], "margin": p["margin"],
-            "output_interval": 2.5e-4, "checkpoint_every": 1e9}
-    with tempfile.TemporaryDirectory() as tmp:
-        prescribed = os.path.join(tmp, "steady.h5")
-        write_sequence(prescribed, steady_swimmer(frequency=FREQUENCY, cycles=p["cycles"]))
-        swum = os.path.join(tmp, "swum.h5")
-        free = simulate(prescribed, os.path.join(tmp, "free.h5"), preset="ci", quiet=True,
-                        overrides=over, free=True, swum_path=swum)
-        res_free = read_results(free["output"])
-        kin = BodyKinematics(read_sequence(swum))
-        again = simulate(swum, os.path.join(tmp, "again.h5"), preset="ci", quiet=True,
-                         overrides=over)
-        res_again = read_results(again["output"])
+    cfg = load_preset("ci", cells_per_length=p["cells_per_length"], margin=p["margin"],
+                      output_interval=2.5e-4, checkpoint_every=1e9)
+    start = time.perf_counter()
+    free = FreeFlowRun(BodyKinematics(steady_swimmer(frequency=FREQUENCY, cycles=p["cycles"])),
+                       cfg)
+    res_free = run_to_end(free)
+    wall_free = time.perf_counter() - start
+    kin = BodyKinematics(free.swum_sequence("tifish validate free-larva"))
+
+    class SameGrid(FlowRun):
+        """The prescribed run on the free run's grid ("the same grid")."""
+
+        def _domain(self, kin, h):
+            return free.domain
+
+    again = SameGrid(kin, cfg)
+    res_again = run_to_end(again)
     metrics = swim_metrics(kin)
     metrics.update(balance_errors(res_free, kin))
     ref_free, ref_again = reference_metrics(res_free), reference_metrics(res_again)
@@ -103,12 +117,10 @@ def run(preset: str = "quick") -> dict:
     sel = last_beat(res_again["time"])
     t = res_again["time"][sel]
     for name in ("fluid", "kinetic"):
-        key = f"power/{name}"
-        if key in res_again:
-            total = np.trapezoid(res_again[key][sel], res_again["s"], axis=1)
-            metrics[f"{name}_power"] = float(np.trapezoid(total, t) / (t[-1] - t[0]))
-    metrics.update({"steps_free": free["steps"], "cells": free["cells"],
-                    "wall_s_free": free["wall_s"], "wall_s_prescribed": again["wall_s"],
+        total = np.trapezoid(res_again[f"power/{name}"][sel], res_again["s"], axis=1)
+        metrics[f"{name}_power"] = float(np.trapezoid(total, t) / (t[-1] - t[0]))
+    metrics.update({"steps_free": free.steps, "cells": int(np.prod(free.domain.shape)),
+                    "wall_s_free": wall_free, "wall_s_total": time.perf_counter() - start,
                     "cycles": p["cycles"], "cells_per_length": p["cells_per_length"]})
     stable = bool(np.all(np.isfinite(res_free["beam/M"])))
     passed = stable and metrics["m_rel_diff"] <= 0.02 and metrics["beam_residual_rms"] <= 0.05

@@ -21,9 +21,9 @@ from __future__ import annotations
 import numpy as np
 
 PRESETS = {
-    # beats of the wave, cells per body length, output (stress) sampling is not needed here
-    "quick": {"cycles": 1.0, "cells_per_length": 20.0},
-    "full": {"cycles": 3.0, "cells_per_length": 40.0},
+    # beats of the wave, cells per body length, margin (ℓ); quick is free-larva quick's run
+    "quick": {"cycles": 3.0, "cells_per_length": 16.0, "margin": 0.4},
+    "full": {"cycles": 3.0, "cells_per_length": 28.0, "margin": 0.6},
 }
 TOLERANCE = 1e-3
 
@@ -83,7 +83,7 @@ def run(preset: str = "quick") -> dict:
         inside = inside_momentum(r.solver, r.body)
         rows.append(np.concatenate([grid, inside, r.body.momentum()]))
 
-    fr = free_larva_run(c["cycles"], c["cells_per_length"], on_step=record)
+    fr = free_larva_run(c["cycles"], c["cells_per_length"], c["margin"], on_step=record)
     a = np.array(rows)
     grid, inside, body = a[:, 0:3], a[:, 3:6], a[:, 6:9]
     scale = float(np.max(np.linalg.norm(body, axis=1)))
