@@ -51,13 +51,15 @@ def _released_sphere(ratio: float, steps: int, dt: float = 0.01):
 
 def test_a_heavy_sphere_starts_with_the_added_mass_acceleration():
     """Potential flow: a sphere released from rest accelerates at (ρ − 1)/(ρ + ½) g (added
-    mass ½ ρf V); drag and the Basset force are negligible over the first 0.1 s at ν = 1e-3.
-    The closed box's walls 3.3 D away raise the added mass by about a per cent."""
+    mass ½ ρf V). Over the first 0.1 s at ν = 1e-3 the steady drag is negligible, the Basset
+    history force takes about 4 % (6 R² √(πρµ) 2a√t against (ρ + ½) V a), and the walls 3.3 D
+    away raise the added mass by about a per cent: the mean acceleration may lie up to 8 %
+    below; without the added mass it would be (ρ − 1)/ρ, 25 % above."""
     ratio = 2.0
     t, w, body = _released_sphere(ratio, 10)
     accel = -w[-1] / t[-1]
     expected = (ratio - 1.0) / (ratio + 0.5)
-    assert accel == pytest.approx(expected, rel=0.06)
+    assert accel == pytest.approx(expected, rel=0.08)   # measured 0.378 (-5.6 %)
     assert np.max(np.abs(body.angular_velocity)) < 1e-3 * abs(w[-1])
     assert np.abs(body.velocity[:2]).max() < 1e-3 * abs(w[-1])
 

@@ -1,0 +1,49 @@
+"""Tests of tifish.free_run: the free body's pose as kinematics and as a swum sequence."""
+import numpy as np
+
+import tifish
+
+
+def _run():
+    tifish.init(arch="cpu", quiet=True)
+    from tifish.body.kinematics import BodyKinematics
+    from tifish.config import load_preset
+    from tifish.free_run import FreeFlowRun
+    from tifish.synth.steady import steady_swimmer
+
+    kin = BodyKinematics(steady_swimmer(cycles=1.0))
+    cfg = load_preset("ci", cells_per_length=12.0, margin=0.3)
+    return kin, FreeFlowRun(kin, cfg)
+
+
+def test_free_body_starts_in_the_sequences_first_pose_and_replays_a_followed_path():
+    """Placing the free body on the prescribed path (head frame of the sequence at every
+    step) must give back the prescribed sequence: kinematics and swum sequence agree with
+    the input to rounding (an independent path: the sequence's own splines)."""
+    kin, run = _run()
+    body = run.body
+    hf, hf0 = run.stress.kin.head_frame(kin.t_start), kin.head_frame(kin.t_start)
+    assert np.allclose(hf.position, hf0.position, atol=1e-15)
+    assert np.allclose(hf.rotation, hf0.rotation, atol=1e-15)
+    assert np.allclose(body._pos_now, run.cloud.positions(kin.t_start), atol=1e-15)
+    for t in np.linspace(kin.t_start, kin.t_end, 161)[1:]:
+        h = kin.head_frame(t)
+        body.position = h.position + h.rotation @ body.body_centroid(t)
+        body.orientation = h.quaternion
+        body.trajectory.append(body._snapshot(t))
+    swum = run.swum_sequence()
+    seq = kin.seq
+    assert np.array_equal(swum.time, seq.time)
+    assert np.allclose(swum.head_position, seq.head_position, atol=1e-9 * kin.length)
+    assert np.allclose(swum.head_rotation, seq.head_rotation, atol=1e-9)
+    assert np.array_equal(swum.curvature, seq.curvature)
+
+
+def test_the_deformation_carries_no_momentum_about_the_centroid():
+    kin, run = _run()
+    body = run.body
+    r, u_def = body.cloud(0.5 * (kin.t_start + kin.t_end), body.orientation)
+    assert np.allclose((r * body.volume_np[:, None]).sum(0), 0.0, atol=1e-18)
+    speed = np.abs(u_def).max()
+    assert speed > 0.0
+    assert np.abs((u_def * body.volume_np[:, None]).sum(0)).max() < 1e-12 * speed * body.volume
