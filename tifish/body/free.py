@@ -29,7 +29,7 @@ One step t^n -> t^{n+1} (``FreeBody.apply``, between the prediction u* and the p
 fluid velocity inside minus the deformation's own mean (zero here, since r is taken about the
 centroid), Ω = I⁻¹ (Σ r × u − L_def). Degrees of freedom that are not free (``translation``,
 ``rotation`` masks) stay at rest: planar (x, y, yaw) by default. The direct forcing towards U_b
-is `tifish.flow.ib.ImmersedBody`'s (multi-direct, preconditioned). Point volumes ΔV are the
+is `tifish.flow.ib.ImmersedBody`'s, one plain pass by default (see ``FreeBody.__init__``). Point volumes ΔV are the
 mass distribution: the body's density is uniform.
 
 The force of the fluid on the body follows from Newton: F = ρp V (U^{n+1} − U^n)/dt −
@@ -99,6 +99,12 @@ class FreeBody(ImmersedBody):
                  **kw):
         self.shape = shape
         x0, _ = shape(t_start)
+        # One plain pass (ConstraintIB's single cycle): then the momentum the forcing spreads,
+        # ρf Σ (U_b − I[u*]) ΔV, is exactly the excess-mass momentum of the balance above. The
+        # preconditioned multi-pass forcing divides by gains < 1 near the skin and spreads more
+        # (measured: a settling sphere in E4 oil 39 % too fast with 2 preconditioned passes).
+        kw.setdefault("iterations", 1)
+        kw.setdefault("precondition", False)
         super().__init__(x0, volumes, motion=lambda t: (self._pos_now, self._vel_now), **kw)
         self.density = float(density)
         self.gravity = np.asarray(gravity, dtype=float)

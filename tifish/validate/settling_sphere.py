@@ -71,7 +71,7 @@ def settle(density: float, viscosity: float, u_ref: float, k: int, t_max: float,
     z0 = START_GAP + 0.5 * DIAMETER
     body = FreeBody(rigid_shape(pos), vol, 0.0, (0.0, 0.0, z0), (1.0, 0.0, 0.0, 0.0),
                     SPHERE_DENSITY, gravity=(0.0, 0.0, -GRAVITY), translation=ALL_SIX[0],
-                    rotation=ALL_SIX[1], iterations=2)
+                    rotation=ALL_SIX[1])
     solver.forcings.append(body)
     nu = viscosity / density
     dt = min(0.3 * h / u_ref, 0.05 * h * h / nu)
