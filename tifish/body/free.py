@@ -29,7 +29,12 @@ One step t^n -> t^{n+1} (``FreeBody.apply``, between the prediction u* and the p
 fluid velocity inside minus the deformation's own mean (zero here, since r is taken about the
 centroid), Ω = I⁻¹ (Σ r × u − L_def). Degrees of freedom that are not free (``translation``,
 ``rotation`` masks) stay at rest: planar (x, y, yaw) by default. The direct forcing towards U_b
-is `tifish.flow.ib.ImmersedBody`'s, one plain pass by default (see ``FreeBody.__init__``). Point volumes ΔV are the
+is `tifish.flow.ib.ImmersedBody`'s (multi-direct, preconditioned), with one change
+(``_adjust_pass``): each pass's forcing F has its rigid part corrected so that the momentum and
+angular momentum it spreads in the free directions are exactly those of the balance above,
+ρf Σ (U_b − I[u*]) ΔV in the first pass and nothing in later ones (which only reshape the
+velocity inside). Without it the gains (< 1 near the skin) make the forcing spread more than
+the balance assumed: a settling sphere in E4 oil fell 39 % too fast with two passes. Point volumes ΔV are the
 mass distribution: the body's density is uniform.
 
 The force of the fluid on the body follows from Newton: F = ρp V (U^{n+1} − U^n)/dt −
@@ -99,12 +104,7 @@ class FreeBody(ImmersedBody):
                  **kw):
         self.shape = shape
         x0, _ = shape(t_start)
-        # One plain pass (ConstraintIB's single cycle): then the momentum the forcing spreads,
-        # ρf Σ (U_b − I[u*]) ΔV, is exactly the excess-mass momentum of the balance above. The
-        # preconditioned multi-pass forcing divides by gains < 1 near the skin and spreads more
-        # (measured: a settling sphere in E4 oil 39 % too fast with 2 preconditioned passes).
-        kw.setdefault("iterations", 1)
-        kw.setdefault("precondition", False)
+        kw.setdefault("iterations", 2)
         super().__init__(x0, volumes, motion=lambda t: (self._pos_now, self._vel_now), **kw)
         self.density = float(density)
         self.gravity = np.asarray(gravity, dtype=float)
@@ -179,6 +179,9 @@ class FreeBody(ImmersedBody):
             W1[f] = np.linalg.solve(inertia[np.ix_(f, f)], rhs[f])
         self._pos_now = pos
         self._vel_now = U1 + np.cross(W1, r) + u_def
+        # momentum (m⁴/s²) and angular momentum (m⁵/s²) rates the first pass must spread
+        self._target = ((V * U1 - P) / dt, (inertia @ W1 + l_def - L) / dt)
+        self._pass_frame = (centre, inertia)
         super().apply(solver, dt)
         spin1 = inertia @ W1 + l_def
         rho_p = self.density
@@ -189,6 +192,22 @@ class FreeBody(ImmersedBody):
         self.orientation = self._turn(self.orientation, 0.5 * dt * (W0 + W1))
         self.velocity, self.angular_velocity = U1, W1
         self.trajectory.append(self._snapshot(t_new))
+
+    def _adjust_pass(self, it: int, dt: float) -> None:
+        """Correct the rigid part of this pass's forcing (free directions only) so that it
+        spreads the target momentum (first pass) or none (later passes)."""
+        centre, inertia = self._pass_frame
+        c = ti.math.vec3(*centre)
+        net = np.asarray(kib.weighted_sum(self.F, self.dV), dtype=float)
+        moment = np.asarray(kib.weighted_moment(self.F, self.dV, self.X, c), dtype=float)
+        if it == 0:
+            net, moment = net - self._target[0], moment - self._target[1]
+        shift = np.where(self.free_translation, net / self.volume, 0.0)
+        spin = np.zeros(3)
+        f = self.free_rotation
+        if f.any():
+            spin[f] = np.linalg.solve(inertia[np.ix_(f, f)], moment[f])
+        kib.remove_rigid(self.F, self.Ftot, self.X, c, ti.math.vec3(*shift), ti.math.vec3(*spin))
 
     def _snapshot(self, t: float):
         return (float(t), self.position.copy(), self.orientation.copy(), self.velocity.copy(),

@@ -195,8 +195,13 @@ class ImmersedBody:
                                int(it == 0))
             if it == self.iterations - 1:
                 self.slip = float(kib.max_abs_diff(self.Ub, self.Ui))
+            self._adjust_pass(it, dt)
             kib.spread_faces(self.F, self.dV, self.X, *faces, x0, g.h, dt, self.width)
         self._record(solver, t_new, dt, pos, vel)
+
+    def _adjust_pass(self, it: int, dt: float) -> None:
+        """Hook between a pass's forcing F and its spreading (a free body fixes the momentum
+        that F carries, `tifish.body.free`); nothing for a prescribed body."""
 
     def _record(self, solver, t_new: float, dt: float, pos, vel) -> None:
         rho = solver.density

@@ -238,6 +238,18 @@ def direct_forcing(target: ti.template(), current: ti.template(), gain: ti.templ
 
 
 @ti.kernel
+def remove_rigid(force: ti.template(), total: ti.template(), points: ti.template(),
+                 centre: ti.math.vec3, shift: ti.math.vec3, spin: ti.math.vec3):
+    """force -= shift + spin × (X - centre), and the same from total, per point: takes a rigid
+    (uniform plus rotational) part out of a forcing, m/s² (shift) and 1/s² (spin)."""
+    ti.loop_config(serialize=ti.static(one_thread(force.shape, LIGHT)))
+    for p in range(force.shape[0]):
+        d = shift + spin.cross(points[p] - centre)
+        force[p] -= d
+        total[p] -= d
+
+
+@ti.kernel
 def weighted_sum(vec: ti.template(), volume: ti.template()) -> ti.math.vec3:
     """Σ_p vec[p] volume[p] (for the total force or the internal momentum of a body)."""
     acc = ti.math.vec3(0.0)
