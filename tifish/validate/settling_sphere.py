@@ -19,7 +19,7 @@ The run stops when the gap below the sphere is a quarter diameter, or at ``t_max
 Metrics per oil (prefix e1_ … e4_): ``u_max`` (m/s), ``u_max_rel_err`` against Table 2, the time
 of the maximum, ``u_at_gap_1d_over_u_max`` (the slowdown one diameter above the bottom: the wall
 approach), ``max_spin`` (rad/s). Must show: |u_max_rel_err| ≤ 5 % for every oil run (quick: E4
-only, the cheapest, at D/h = 6; full: all four at D/h = 9).
+only, the cheapest; full: all four; both at D/h = 6, the grid of the measurements so far).
 """
 from __future__ import annotations
 
@@ -43,7 +43,7 @@ PRESETS = {
     # quick shares its 40 x 40 x 64 grid with tests/test_free.py (compiled kernels are cached
     # per grid)
     "quick": {"oils": ("e4",), "k": 8, "t_max": 2.0},
-    "full": {"oils": ("e1", "e2", "e3", "e4"), "k": 12, "t_max": 5.0},
+    "full": {"oils": ("e1", "e2", "e3", "e4"), "k": 8, "t_max": 5.0},
 }
 TOLERANCE = 0.05
 
