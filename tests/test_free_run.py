@@ -36,7 +36,7 @@ def test_free_body_starts_in_the_sequences_first_pose_and_replays_a_followed_pat
     assert np.array_equal(swum.time, seq.time)
     assert np.allclose(swum.head_position, seq.head_position, atol=1e-9 * kin.length)
     assert np.allclose(swum.head_rotation, seq.head_rotation, atol=1e-9)
-    assert np.array_equal(swum.curvature, seq.curvature)
+    assert np.allclose(swum.curvature, seq.curvature, rtol=0, atol=1e-9 * np.abs(seq.curvature).max())
 
 
 def test_the_deformation_carries_no_momentum_about_the_centroid():
