@@ -37,6 +37,12 @@ velocity inside). Without it the gains (< 1 near the skin) make the forcing spre
 the balance assumed: a settling sphere in E4 oil fell 39 % too fast with two passes. Point volumes ΔV are the
 mass distribution: the body's density is uniform.
 
+Measured (D/h 6, `tifish validate settling-sphere`): the maximum settling speeds of ten Cate's
+four oils within 2.7 %. Known shortfall: a sphere of ratio 2 released from rest starts at 0.32 g
+instead of the potential-flow (ρ − 1)/(ρ + ½) g = 0.40 g (tests/test_free.py, strict xfail): the
+smoothed kernel spreads part of the forcing's momentum outside the points that sample it, so
+the start-up sees too much added mass (about 1.1 ρf V instead of 0.5 ρf V).
+
 The force of the fluid on the body follows from Newton: F = ρp V (U^{n+1} − U^n)/dt −
 (ρp − ρf) V g (``fluid_force``), the torque from the angular momentum change; the immersed
 boundary's own momentum balance (``force``, ``torque`` of ImmersedBody) is kept beside it.
