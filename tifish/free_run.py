@@ -169,6 +169,7 @@ def free_steady_swimmer(preset: str = "ci", arch: str = "auto", quiet: bool = Tr
     ``free=True`` on ``preset``; returns the swum motion as a Sequence. The centre-of-mass
     ``speed`` option only sizes the flow box (the prescribed path's travel)."""
     import tempfile
+    from dataclasses import replace
     from pathlib import Path
 
     from tifish.io.sequence import read_sequence, write_sequence
@@ -177,7 +178,11 @@ def free_steady_swimmer(preset: str = "ci", arch: str = "auto", quiet: bool = Tr
 
     with tempfile.TemporaryDirectory() as tmp:
         prescribed, swum = Path(tmp) / "prescribed.h5", Path(tmp) / "swum.h5"
-        write_sequence(prescribed, steady_swimmer(**options))
+        straight = steady_swimmer(**options)
+        prescribed_source = straight.source
+        write_sequence(prescribed, straight)
         simulate(prescribed, Path(tmp) / "results.h5", preset=preset, arch=arch, quiet=quiet,
                  free=True, swum_path=swum)
-        return read_sequence(swum)
+        seq = read_sequence(swum)
+    return replace(seq, source=f"{prescribed_source} swum freely (tifish simulate --free, "
+                               f"planar, preset {preset})")
