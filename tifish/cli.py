@@ -6,11 +6,13 @@ line on stderr naming the file, the path inside it and the problem; never a trac
 from __future__ import annotations
 
 import json
+import logging
 import sys
 
 import click
 
 from tifish.errors import InputError
+from tifish.runtime import ARCHS
 
 
 class _Group(click.Group):
@@ -22,6 +24,25 @@ class _Group(click.Group):
         except InputError as err:
             click.echo(f"tifish: {err}", err=True)
             sys.exit(2)
+
+
+def _show_debug_log(ctx, param, value) -> None:  # noqa: ARG001 - click callback signature
+    if value:
+        logging.basicConfig(level=logging.DEBUG, stream=sys.stderr, format="%(name)s: %(message)s")
+
+
+def _device_options(default_arch: str | None):
+    """--arch, --precision and --verbose, the same for every command that runs kernels."""
+    def add(f):
+        f = click.option("--verbose", is_flag=True, expose_value=False, callback=_show_debug_log,
+                         help="Also show Taichi's start-up messages and the device probes.")(f)
+        f = click.option("--precision", type=click.Choice(["f32", "f64"]), default=None,
+                         help="Default: f64 on the CPU, f32 on a GPU.")(f)
+        return click.option("--arch", type=click.Choice(ARCHS), default=default_arch,
+                            show_default=default_arch is not None,
+                            help="auto never picks a software Vulkan device; vulkan runs on one."
+                            + ("" if default_arch else " Default: each case's own (auto)."))(f)
+    return add
 
 
 @click.group(cls=_Group)
@@ -45,7 +66,8 @@ def info(file: str, as_json: bool) -> None:
 @click.argument("case")
 @click.option("--preset", type=click.Choice(["quick", "full"]), default="quick", show_default=True)
 @click.option("--json", "as_json", is_flag=True, help="Print exactly one JSON object.")
-def validate(case: str, preset: str, as_json: bool) -> None:
+@_device_options(None)
+def validate(case: str, preset: str, as_json: bool, arch: str | None, precision: str | None) -> None:
     """Run a validation case (`tifish validate list` lists them)."""
     from tifish.validate import available, run_case
 
@@ -56,7 +78,7 @@ def validate(case: str, preset: str, as_json: bool) -> None:
         click.echo(f"tifish: validate: unknown case {case!r}; known: {', '.join(available())}", err=True)
         sys.exit(2)
     try:
-        out = run_case(case, preset)
+        out = run_case(case, preset, arch=arch, precision=precision)
     except InputError:
         raise
     except Exception as err:  # noqa: BLE001 - SPEC.md 9: exit 2 on error, with a reason
@@ -79,7 +101,8 @@ def validate(case: str, preset: str, as_json: bool) -> None:
 @click.argument("name", required=False, default="all")
 @click.option("--quick", is_flag=True, help="Smaller sizes, for a smoke run.")
 @click.option("--json", "as_json", is_flag=True, help="Print exactly one JSON object.")
-def bench(name: str, quick: bool, as_json: bool) -> None:
+@_device_options(None)
+def bench(name: str, quick: bool, as_json: bool, arch: str | None, precision: str | None) -> None:
     """Run benchmarks (flow, beam, ...); ratios and per-cell costs, medians of repeats."""
     from tifish.bench import available, run_bench
 
@@ -88,7 +111,7 @@ def bench(name: str, quick: bool, as_json: bool) -> None:
     if unknown:
         click.echo(f"tifish: bench: unknown {unknown[0]!r}; known: {', '.join(available())}", err=True)
         sys.exit(2)
-    out = {n: run_bench(n, quick=quick) for n in names}
+    out = {n: run_bench(n, quick=quick, arch=arch, precision=precision) for n in names}
     if len(names) == 1:
         out = out[names[0]]
     click.echo(json.dumps(out, indent=None if as_json else 2))
@@ -131,7 +154,7 @@ def _write(seq, output: str) -> None:
 @click.option("--free", is_flag=True, help="Swim freely (flow simulation): the fluid forces move the body, "
               "--speed is ignored. Without it the centre of mass follows a prescribed straight path.")
 @click.option("--preset", default="ci", show_default=True, help="With --free: the simulate preset.")
-@click.option("--arch", type=click.Choice(["auto", "cpu", "gpu"]), default="auto", show_default=True,
+@click.option("--arch", type=click.Choice(ARCHS), default="auto", show_default=True,
               help="With --free: where the flow runs.")
 def synth_steady(output: str, free: bool, preset: str, arch: str, **options) -> None:
     """Steady swimming: a travelling curvature wave with inertial recoil."""
@@ -159,6 +182,52 @@ def synth_faststart(output: str, **options) -> None:
     _write(fast_start(**options), output)
 
 
+def _frames(value: str | None):
+    if value is None:
+        return None
+    try:
+        a, b = value.split(":")
+        return (int(a) if a else None, int(b) if b else None)
+    except ValueError:
+        raise InputError("--frames", "", f"expected A:B (frame numbers, either may be empty), got {value!r}") from None
+
+
+@main.command("import")
+@click.argument("kind", type=click.Choice(["dlc", "sleap", "angles"]))
+@click.argument("file", type=click.Path())
+@click.option("--fps", type=float, default=None, help="Frames per second of the video (required).")
+@click.option("--spine", default=None, help="dlc, sleap: keypoints along the spine in order, snout first (Head,...,Tail).")
+@click.option("--min-likelihood", type=float, default=0.5, show_default=True, help="dlc, sleap: drop points below.")
+@click.option("--track", "track_index", type=int, default=0, show_default=True, help="sleap: track number.")
+@click.option("--head-length", type=float, default=None, help="angles: head point to first tail point, m.")
+@click.option("--segment-length", type=float, default=None, help="angles: length of each tail segment, m.")
+@click.option("--scale", type=float, default=None, help="Metres per pixel (angles: per table unit; default mm).")
+@click.option("--length", type=float, default=None, help="Body length, m (the scale then follows from the spine).")
+@click.option("--age", "age_dpf", type=float, default=None, help="Age, dpf (metadata; morphology is scaled to the length).")
+@click.option("--frames", "frames", default=None, help="A:B, the rows of the file to use (Python slice).")
+@click.option("--bouts", is_flag=True, help="Split into swim bouts: -o is then a folder (bout_NNN.h5, bouts.csv).")
+@click.option("--max-gap", type=float, default=0.02, show_default=True, help="Longest gap bridged, s.")
+@click.option("--smooth", type=float, default=0.006, show_default=True, help="Temporal smoothing window, s.")
+@click.option("-o", "--output", required=True, type=click.Path(), help="Output seq.h5 (a folder with --bouts).")
+def import_(kind, file, fps, spine, min_likelihood, track_index, head_length, segment_length, scale, length,
+            age_dpf, frames, bouts, max_gap, smooth, output) -> None:
+    """Pose tracks from DeepLabCut, SLEAP or a tail-angle table -> seq.h5 (planar, z = 0)."""
+    from tifish.pose.convert import import_file
+
+    summary = import_file(kind, file, output, fps=fps, spine=spine, min_likelihood=min_likelihood,
+                          track=track_index, head_length=head_length, segment_length=segment_length,
+                          scale=scale, length=length, age_dpf=age_dpf, frames=_frames(frames), bouts=bouts,
+                          max_gap=max_gap, smooth=smooth)
+    for bout in summary["bouts"]:
+        hz = bout["tail_beat_hz"]
+        click.echo(f"wrote {bout['file']}: frames {bout['start_frame']}+{bout['frames']}, "
+                   f"{bout['duration_s'] * 1e3:.1f} ms" + (f", tail beat {hz:.1f} Hz" if bouts else ""))
+    c = summary["counts"]
+    click.echo(f"length {summary['length'] * 1e3:.2f} mm; points dropped: {c['low_likelihood']} low likelihood, "
+               f"{c['outside_image']} outside, {c['off_body']} off body, {c['rejected_far_from_curve']} off the "
+               f"curve; frames bridged {c['frames_bridged']}, dropped {c['frames_dropped']}")
+
+
 @main.command()
 @click.argument("sequence", type=click.Path())
 @click.option("--forces", "forces", required=True, type=click.Path(), help="forces.h5 (SPEC.md section 3).")
@@ -178,11 +247,10 @@ def dynamics(sequence: str, forces: str, output: str, method: str) -> None:
 @click.option("-o", "--output", type=click.Path(), default=None,
               help="Output results.h5 (default: <sequence>.results.h5 beside the input).")
 @click.option("--preset", default="ci", show_default=True, help="ci | coarse | medium | paper.")
-@click.option("--arch", type=click.Choice(["auto", "cpu", "gpu"]), default="auto", show_default=True)
-@click.option("--precision", type=click.Choice(["f32", "f64"]), default=None,
-              help="Default: f64 on the CPU, f32 on a GPU.")
+@_device_options("auto")
 @click.option("--config", "config_path", type=click.Path(), default=None, help="TOML overriding preset fields.")
-@click.option("--resume", is_flag=True, help="Continue from the checkpoint beside the output.")
+@click.option("--resume", is_flag=True,
+              help="Continue from the checkpoint beside the output (none: start from the beginning).")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
 @click.option("--rerun", "rerun_mode", type=click.Choice(["spawn", "save", "connect", "serve"]), default=None,
               help="Live or saved rerun view.")
@@ -206,6 +274,7 @@ def simulate(sequence, output, preset, arch, precision, config_path, resume, qui
     try:
         out = run(sequence, output, preset=preset, arch=arch, config_path=config_path, resume=resume,
                   quiet=quiet, rerun=rerun, overrides=overrides, show_points=show_points,
+                  notice=lambda line: click.echo(f"tifish: {line}", err=True),
                   free=free, swum_path=swum_path, six_dof=six_dof)
     except KeyboardInterrupt:
         click.echo("tifish: interrupted; checkpoint written, continue with --resume", err=True)
@@ -213,6 +282,10 @@ def simulate(sequence, output, preset, arch, precision, config_path, resume, qui
     except FlowDiverged as err:
         click.echo(f"tifish: simulate {sequence}: {err}", err=True)
         sys.exit(1)
+    if out["status"] == "already done":
+        click.echo(f"{out['output']} already holds the results of this run (same sequence and "
+                   "configuration); nothing to do")
+        return
     click.echo(f"wrote {out['output']}: {out['frames']} frames, {out['steps']} steps, "
                f"{out['cells']} cells, {out['wall_s']:.1f} s on {out['arch']}")
     if "swum" in out:

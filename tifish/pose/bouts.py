@@ -1,0 +1,95 @@
+"""Swim bouts: stretches of tail activity in a recording, and their tail-beat frequency.
+
+Tail activity is the speed of the tail-tip angle relative to the head, |d(θ(ℓ) − ψ)/dt|
+(rad/s), averaged over a sliding window of ``window`` seconds. A bout is a run where the
+activity exceeds ``threshold`` (default: the largest of 6 robust standard deviations above the rest level,
+taken from the quietest fifth of the recording, a fifth of the swimming level, its 95th
+percentile, and ``floor`` rad/s, so a still recording yields no bout), with runs closer
+than ``merge`` seconds joined, runs shorter than ``min_duration`` dropped and ``pad`` seconds
+of rest kept on either side. The tail-beat frequency is half the number of sign changes of
+the tail angle (about its bout mean, with hysteresis) per second between the first and last.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass
+class Bout:
+    """One bout: frames [start, stop) of the recording, its times (s) and tail-beat frequency
+    (Hz, NaN with fewer than three zero crossings)."""
+
+    start: int
+    stop: int
+    t_start: float
+    duration: float
+    frequency: float
+
+
+def tail_activity(time: np.ndarray, tail_angle: np.ndarray, window: float = 0.02) -> np.ndarray:
+    """Sliding mean (over ``window`` s) of |d tail_angle / dt| (rad/s); time (T,) s, angle (T,) rad."""
+    speed = np.abs(np.gradient(tail_angle, time))
+    dt = float(np.median(np.diff(time)))
+    n = max(1, int(round(window / dt)))
+    kernel = np.ones(n) / n
+    return np.convolve(speed, kernel, mode="same")
+
+
+def tail_beat_frequency(time: np.ndarray, tail_angle: np.ndarray, hysteresis: float = 0.2) -> float:
+    """Tail-beat frequency (Hz): half the sign changes of the mean-removed tail angle per second,
+    NaN with fewer than three.
+
+    A sign change counts only once the angle has gone beyond ``hysteresis`` × its largest
+    excursion on the other side (noise around zero during rest does not chatter); it is timed
+    where the angle crosses that level, which for a periodic beat is one period apart.
+    """
+    a = np.asarray(tail_angle, dtype=float) - np.mean(tail_angle)
+    h = hysteresis * float(np.max(np.abs(a), initial=0.0))
+    state, times = 0, []
+    for i in range(1, len(a)):
+        for sign in (1, -1):
+            if state != sign and sign * a[i] > h >= sign * a[i - 1]:
+                state = sign
+                # Interpolated time of crossing the level sign × h.
+                times.append(time[i - 1] + (time[i] - time[i - 1]) * (sign * h - a[i - 1]) / (a[i] - a[i - 1]))
+    if len(times) < 3:
+        return float("nan")
+    return float((len(times) - 1) / (2.0 * (times[-1] - times[0])))
+
+
+def find_bouts(time: np.ndarray, tail_angle: np.ndarray, threshold: float | None = None,
+               floor: float = 10.0, window: float = 0.02, merge: float = 0.03,
+               min_duration: float = 0.03, pad: float = 0.01) -> list[Bout]:
+    """Bouts in one continuous stretch (module docstring). time (T,) s, tail_angle (T,) rad."""
+    time = np.asarray(time, dtype=float)
+    act = tail_activity(time, tail_angle, window)
+    if threshold is None:
+        # The rest level from the quietest fifth of the recording (a clip cut around a bout is
+        # mostly activity, so the median would be a swimming level).
+        rest = act[act <= np.quantile(act, 0.2)]
+        base = float(np.median(rest))
+        spread = float(np.median(np.abs(rest - base))) * 1.4826
+        # A fifth of the swimming level (95th percentile) keeps slow drifts of the tail out.
+        threshold = max(floor, base + 6.0 * spread, 0.2 * float(np.quantile(act, 0.95)))
+    on = act > threshold
+    edges = np.diff(np.concatenate([[0], on.astype(int), [0]]))
+    runs = list(zip(np.nonzero(edges == 1)[0], np.nonzero(edges == -1)[0]))
+    dt = float(np.median(np.diff(time)))
+    merged: list[list[int]] = []
+    for a, b in runs:
+        if merged and (time[a] - time[merged[-1][1] - 1]) < merge:
+            merged[-1][1] = b
+        else:
+            merged.append([a, b])
+    bouts = []
+    p = int(round(pad / dt))
+    for a, b in merged:
+        if time[b - 1] - time[a] < min_duration:
+            continue
+        a, b = max(0, a - p), min(len(time), b + p)
+        bouts.append(Bout(start=int(a), stop=int(b), t_start=float(time[a]),
+                          duration=float(time[b - 1] - time[a]),
+                          frequency=tail_beat_frequency(time[a:b], tail_angle[a:b])))
+    return bouts
