@@ -32,19 +32,7 @@ from __future__ import annotations
 import numpy as np
 
 from tifish.amr.ghosts import GhostTable, NestingError, quadratic_weights
-
-
-def lagrange_weights(nodes: tuple[float, ...], x: np.ndarray) -> np.ndarray:
-    """Weights (…, len(nodes)) of the polynomial through ``nodes`` evaluated at ``x`` (…)."""
-    x = np.asarray(x, dtype=np.float64)
-    out = []
-    for i, xi in enumerate(nodes):
-        w = np.ones_like(x)
-        for j, xj in enumerate(nodes):
-            if j != i:
-                w = w * (x - xj) / (xi - xj)
-        out.append(w)
-    return np.stack(out, -1)
+from tifish.amr.ghosts import lagrange as lagrange_weights
 from tifish.amr.layout import LevelLayout
 
 
