@@ -1,7 +1,8 @@
 """Benchmark `amr`: the time step over a refined hierarchy against the uniform solver.
 
 Case: the `amr-tgv` vortex (periodic box, level 1 at ratio 4 over part of a vortex; n0 = 32,
-quick 16). Figures: active cells per level, ns per active cell per step for the whole step
+quick 16), with blocks of 8³ (the default) and, for the choice of B, of 16³ (``block_16``:
+the same region, so the same cells; the cost per active cell and the bytes). Figures: active cells per level, ns per active cell per step for the whole step
 (median of single steps after warm-up), the shares of ghost filling, the composite solve
 and the immersed boundary (none in this case: 0), bytes per active cell (the level arrays,
 ghosts included, and the tables), and the uniform `FlowSolver`'s ns per cell per step in the
@@ -44,34 +45,23 @@ def _array_bytes(obj) -> int:
     return total
 
 
-def run(quick: bool = False) -> dict:
-    import taichi as ti
-
-    import tifish
-    from tifish import runtime
+def _refined(n0: int, block: int, repeats: int) -> dict:
+    """Median step, phase shares and sizes of the amr-tgv hierarchy with blocks of B³."""
     from tifish.amr.flow import AMRFlow
     from tifish.amr.hierarchy import Hierarchy
-    from tifish.flow.boundary import Boundary
-    from tifish.flow.grid import Grid, real_type
-    from tifish.flow.solver import FlowSolver
+    from tifish.flow.grid import real_type
     from tifish.validate import amr_tgv
 
-    if runtime.current() is None:
-        tifish.init()
-    n0 = 16 if quick else 32
-    repeats = 3 if quick else 7
     L = 2 * math.pi
     size = np.array([L, L, L / 4])
     lo, hi = (np.asarray(b) * size for b in amr_tgv.BOX)
-    hier = Hierarchy.from_boxes((n0, n0, n0 // 4), L / n0, [(lo, hi)])
-    dtype = real_type()
-    # the uniform solver's criterion and tolerance on both: rms(h ∇·u) ≤ 1e-5 U
-    flow = AMRFlow(hier, dtype, amr_tgv.DENSITY, amr_tgv.NU * amr_tgv.DENSITY,
+    hier = Hierarchy.from_boxes((n0, n0, n0 // 4), L / n0, [(lo, hi)], block=block)
+    # the uniform solver's criterion and tolerance: rms(h ∇·u) ≤ 1e-5 U
+    flow = AMRFlow(hier, real_type(), amr_tgv.DENSITY, amr_tgv.NU * amr_tgv.DENSITY,
                    tolerance=1e-5, velocity_scale=amr_tgv.SPEED)
     flow.set_velocity(amr_tgv.exact(0.0))
     flow.project(None)
     dt = 0.25 * hier.finest.h / 2
-    active = hier.active_cells_per_level()
     t_step = _median_step(lambda: flow.step(dt), repeats)
     flow.profile = True
     flow.timings.clear()
@@ -79,28 +69,53 @@ def run(quick: bool = False) -> dict:
         flow.step(dt)
     tot = sum(flow.timings.values())
     shares = {k: v / tot for k, v in flow.timings.items()}
-    bytes_amr = sum(_array_bytes(lf) for lf in flow.levels) + sum(
+    n_act = sum(hier.active_cells_per_level())
+    nbytes = sum(_array_bytes(lf) for lf in flow.levels) + sum(
         _array_bytes(m) for m in flow.poisson.mg)
-    # the uniform solver at the finest spacing, about as many cells
-    n_act = sum(active)
-    side = max(16, 2 * round((n_act / 0.25) ** (1 / 3) / 2 / 8) * 8)
-    grid = Grid((side, side, max(8, side // 4)), hier.finest.h)
-    uni = FlowSolver(grid, amr_tgv.DENSITY, amr_tgv.NU * amr_tgv.DENSITY,
-                     Boundary.periodic(), tolerance=1e-5)
-    u, v, w = amr_tgv_uniform_field(grid)
-    grid.set_velocity(u, v, w)
-    t_uni = _median_step(lambda: uni.step(dt), repeats)
-    ns_amr = t_step / n_act * 1e9
-    ns_uni = t_uni / grid.n_cells * 1e9
-    return {"n0": n0, "active_cells_per_level": active, "ns_per_active_cell_step": ns_amr,
+    return {"hier": hier, "dt": dt, "t_step": t_step, "n_active": n_act,
+            "active_cells_per_level": hier.active_cells_per_level(),
+            "ns_per_active_cell_step": t_step / n_act * 1e9,
             "shares": {"ghosts": shares.get("ghosts", 0.0), "solve": shares.get("solve", 0.0),
                        "immersed_boundary": shares.get("forcing", 0.0),
                        "momentum": shares.get("momentum", 0.0),
                        "divergence": shares.get("divergence", 0.0)},
-            "solve_iterations": flow.last_iterations,
-            "bytes_per_active_cell": bytes_amr / n_act,
-            "uniform_cells": grid.n_cells, "uniform_ns_per_cell_step": ns_uni,
-            "ratio": ns_amr / ns_uni, "precision": runtime.current()["precision"]}
+            "solve_iterations": flow.last_iterations, "bytes_per_active_cell": nbytes / n_act}
+
+
+def run(quick: bool = False) -> dict:
+    import tifish
+    from tifish import runtime
+    from tifish.flow.boundary import Boundary
+    from tifish.flow.grid import Grid
+    from tifish.flow.solver import FlowSolver
+    from tifish.validate import amr_tgv
+
+    if runtime.current() is None:
+        tifish.init()
+    n0 = 16 if quick else 32
+    repeats = 3 if quick else 7
+    main = _refined(n0, 8, repeats)
+    other = _refined(n0, 16, repeats)
+    hier, dt, n_act = main["hier"], main["dt"], main["n_active"]
+    # the uniform solver at the finest spacing, about as many cells
+    side = max(16, 2 * round((n_act / 0.25) ** (1 / 3) / 2 / 8) * 8)
+    grid = Grid((side, side, max(8, side // 4)), hier.finest.h)
+    uni = FlowSolver(grid, amr_tgv.DENSITY, amr_tgv.NU * amr_tgv.DENSITY,
+                     Boundary.periodic(), tolerance=1e-5)
+    grid.set_velocity(*amr_tgv_uniform_field(grid))
+    t_uni = _median_step(lambda: uni.step(dt), repeats)
+    ns_uni = t_uni / grid.n_cells * 1e9
+    out = {k: v for k, v in main.items() if k not in ("hier", "dt", "t_step", "n_active")}
+    out.update({"n0": n0, "block": 8, "uniform_cells": grid.n_cells,
+                "uniform_ns_per_cell_step": ns_uni,
+                "ratio": main["ns_per_active_cell_step"] / ns_uni,
+                "block_16": {"ns_per_active_cell_step": other["ns_per_active_cell_step"],
+                             "active_cells_per_level": other["active_cells_per_level"],
+                             "bytes_per_active_cell": other["bytes_per_active_cell"],
+                             "ratio_to_block_8": other["t_step"] / other["n_active"]
+                             / (main["t_step"] / n_act)},
+                "precision": runtime.current()["precision"]})
+    return out
 
 
 def amr_tgv_uniform_field(grid):
