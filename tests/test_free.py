@@ -1,0 +1,73 @@
+"""Tests of tifish.body.free: the ConstraintIB free-body coupling."""
+import numpy as np
+import pytest
+
+import tifish
+from tifish.body.free import ALL_SIX, FreeBody, inertia_tensor, rigid_shape, rotation_quaternion
+from tifish.body.sphere import sphere_cloud
+
+
+def test_inertia_of_a_sphere_cloud_is_two_fifths_v_r_squared():
+    pos, vol = sphere_cloud(0.5, 0.05)
+    inertia = inertia_tensor(pos, vol)
+    exact = 0.4 * (4.0 / 3.0 * np.pi * 0.5 ** 3) * 0.25    # (2/5) V R², volume-weighted
+    assert np.allclose(np.diag(inertia), exact, rtol=0.01)
+    assert np.max(np.abs(inertia - np.diag(np.diag(inertia)))) < 1e-3 * exact
+
+
+def test_rotation_quaternion_turns_x_into_y_by_a_quarter_turn_about_z():
+    from tifish.body.centreline import quat_to_matrix
+
+    R = quat_to_matrix(rotation_quaternion([0.0, 0.0, 0.5 * np.pi]))
+    assert np.allclose(R @ [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], atol=1e-12)
+
+
+def _released_sphere(ratio: float, steps: int, dt: float = 0.01):
+    """A sphere (D = 1 m, D/h = 6) released from rest under g = 1 m/s² (down) at the centre of
+    a closed box of 40 x 40 x 64 cells (6.7 D x 6.7 D x 10.7 D: the grid of the settling-sphere
+    quick case, so the two share their compiled kernels) of nearly inviscid fluid (ρf = 1):
+    returns (times, vertical velocities, body)."""
+    tifish.init(arch="cpu", quiet=True)
+    from tifish.flow.boundary import Boundary
+    from tifish.flow.grid import Grid
+    from tifish.flow.ib import RETRACTION
+    from tifish.flow.solver import FlowSolver
+
+    h = 1.0 / 6.0
+    shape = (40, 40, 64)
+    origin = tuple(-0.5 * n * h for n in shape)
+    solver = FlowSolver(Grid(shape, h, origin), 1.0, 1e-3, Boundary.closed_box(), tolerance=1e-6)
+    pos, vol = sphere_cloud(0.5, 0.75 * h, retraction=RETRACTION * h)
+    body = FreeBody(rigid_shape(pos), vol, 0.0, (0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0), ratio,
+                    gravity=(0.0, 0.0, -1.0), translation=ALL_SIX[0], rotation=ALL_SIX[1])
+    solver.forcings.append(body)
+    t, w = [], []
+    for _ in range(steps):
+        solver.step(dt)
+        t.append(solver.time)
+        w.append(body.velocity[2])
+    return np.array(t), np.array(w), body
+
+
+@pytest.mark.xfail(strict=True, reason="known shortfall: the coupling's start-up acceleration is "
+                   "0.322 (two momentum-exact passes; 0.326 unpreconditioned, 0.334 one plain pass) "
+                   "against 0.400, an effective added-mass coefficient of about 1.1 instead of 0.5")
+def test_a_heavy_sphere_starts_with_the_added_mass_acceleration():
+    """Potential flow: a sphere released from rest accelerates at (ρ − 1)/(ρ + ½) g (added
+    mass ½ ρf V). Over the first 0.1 s at ν = 1e-3 the steady drag is negligible, the Basset
+    history force takes about 4 % (6 R² √(πρµ) 2a√t against (ρ + ½) V a), and the walls 3.3 D
+    away raise the added mass by about a per cent: the mean acceleration may lie up to 8 %
+    below; without the added mass it would be (ρ − 1)/ρ, 25 % above."""
+    ratio = 2.0
+    t, w, body = _released_sphere(ratio, 10)
+    accel = -w[-1] / t[-1]
+    expected = (ratio - 1.0) / (ratio + 0.5)
+    assert accel == pytest.approx(expected, rel=0.08)
+    assert np.max(np.abs(body.angular_velocity)) < 1e-3 * abs(w[-1])
+    assert np.abs(body.velocity[:2]).max() < 1e-3 * abs(w[-1])
+
+
+def test_a_neutrally_buoyant_sphere_stays_at_rest_under_gravity():
+    t, w, body = _released_sphere(1.0, 3)
+    assert np.max(np.abs(w)) < 1e-9
+    assert np.allclose(body.position, 0.0, atol=1e-12)
