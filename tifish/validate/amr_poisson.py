@@ -10,7 +10,8 @@ Metrics: ``order`` (max-norm error over the composite grid, the two finest resol
 ``mg_factor`` (mean reduction of the composite residual per V-cycle application: BiCGStab
 applies two per iteration), ``fac_factor`` (FAC alone, as a stationary iteration),
 ``err_cf_ratio`` (max error in cells beside a coarse-fine face over the max error elsewhere),
-the errors, cells per level and iterations.
+``cost_scaling`` (V-cycle time per active cell at the finest resolution over the coarsest:
+flat cost is ≲ 1), the errors, cells per level and iterations.
 """
 from __future__ import annotations
 
@@ -108,6 +109,25 @@ def solve_case(n0: int, ratio: int = 4, block: int = 8) -> dict:
             "cells": hier.active_cells_per_level(), "solver": solver, "b": b}
 
 
+def vcycle_ns_per_cell(case: dict, repeats: int = 5) -> float:
+    """Median wall time of one V-cycle per active cell (ns), after a warm-up cycle."""
+    import time
+
+    import taichi as ti
+
+    solver = case["solver"]
+    z = solver.new_vector()
+    times = []
+    for i in range(repeats + 1):
+        ti.sync()
+        t = time.perf_counter()
+        solver.vcycle(case["b"], z)
+        ti.sync()
+        if i:
+            times.append(time.perf_counter() - t)
+    return float(np.median(times)) / sum(case["cells"]) * 1e9
+
+
 def fac_factor(case: dict, cycles: int = 6) -> float:
     """Mean residual reduction per cycle of FAC alone, from zero."""
     solver = case["solver"]
@@ -131,7 +151,10 @@ def run(preset: str = "quick") -> dict:
     order = math.log(a["err_max"] / b["err_max"]) / math.log(b["n0"] / a["n0"])
     order_l2 = math.log(a["err_l2"] / b["err_l2"]) / math.log(b["n0"] / a["n0"])
     fine = cases[-1]
+    ns = [vcycle_ns_per_cell(c) for c in cases]
     metrics = {
+        "ns_per_cell_vcycle": {str(c["n0"]): v for c, v in zip(cases, ns)},
+        "cost_scaling": ns[-1] / ns[0],
         "order": order, "order_l2": order_l2,
         "mg_factor": max(c["mg_factor"] for c in cases),
         "fac_factor": fac_factor(fine),
