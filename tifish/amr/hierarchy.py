@@ -33,7 +33,7 @@ class Hierarchy:
                  fine_blocks: list[np.ndarray] = (), origin=(0.0, 0.0, 0.0)):
         if refine_ratio not in (2, 4):
             raise ValueError(f"refine_ratio must be 2 or 4, not {refine_ratio}")
-        if block % refine_ratio or block < 2 * refine_ratio // 2:
+        if block % refine_ratio:
             raise ValueError(f"block size {block} must be a multiple of the ratio")
         self.refine_ratio = int(refine_ratio)
         self.origin = np.asarray(origin, dtype=np.float64)

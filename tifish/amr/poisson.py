@@ -61,11 +61,10 @@ class CompositePoisson:
 
     dtype: ti.f32/ti.f64. pre, post: Gauss-Seidel sweeps of the V-cycle per level."""
 
-    def __init__(self, hierarchy: Hierarchy, dtype, pre: int = 2, post: int = 2,
-                 bottom_cycles: int = 2):
+    def __init__(self, hierarchy: Hierarchy, dtype, pre: int = 2, post: int = 2):
         self.hier = hierarchy
         self.dtype = dtype
-        self.pre, self.post, self.bottom_cycles = int(pre), int(post), int(bottom_cycles)
+        self.pre, self.post = int(pre), int(post)
         L = hierarchy.n_levels
         r = hierarchy.refine_ratio
         lv = hierarchy.levels

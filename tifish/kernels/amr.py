@@ -150,23 +150,6 @@ def add_interior(x: nd, c: float, nb: ti.i32, B: ti.i32, n: ti.i32, g: ti.i32):
 
 
 @ti.kernel
-def to_dense(x: nd, dense: ti.template(), blocks: nd, B: ti.i32, n: ti.i32, g: ti.i32,
-             scale: float):
-    """dense[b·B + (i, j, k)] = scale · x at interior (i, j, k) of every block b (level 0)."""
-    for s, i, j, k in ti.ndrange(blocks.shape[0], B, B, B):
-        dense[blocks[s, 0] * B + i, blocks[s, 1] * B + j, blocks[s, 2] * B + k] = \
-            scale * x[cell(s, i, j, k, n, g)]
-
-
-@ti.kernel
-def from_dense(dense: ti.template(), x: nd, blocks: nd, B: ti.i32, n: ti.i32, g: ti.i32):
-    """x at the interior of every block = dense (level 0)."""
-    for s, i, j, k in ti.ndrange(blocks.shape[0], B, B, B):
-        x[cell(s, i, j, k, n, g)] = dense[blocks[s, 0] * B + i, blocks[s, 1] * B + j,
-                                          blocks[s, 2] * B + k]
-
-
-@ti.kernel
 def bottom_solve(x: nd, rhs: nd, rows: nd, ptr: nd, src: nd, weight: nd, sweeps: ti.i32,
                  nb: ti.i32, B: ti.i32, n: ti.i32, g: ti.i32, h2: float):
     """``sweeps`` lexicographic Gauss-Seidel sweeps of ∇²x = rhs on a small uniform level

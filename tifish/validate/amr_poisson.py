@@ -69,8 +69,7 @@ def solve_case(n0: int, ratio: int = 4, block: int = 8) -> dict:
     from tifish.amr.poisson import CompositePoisson
     from tifish.flow.grid import real_type
 
-    boxes = BOXES if ratio == 4 else BOXES
-    hier = Hierarchy.from_boxes((n0,) * 3, 1.0 / n0, boxes, refine_ratio=ratio, block=block)
+    hier = Hierarchy.from_boxes((n0,) * 3, 1.0 / n0, BOXES, refine_ratio=ratio, block=block)
     dtype = real_type()
     solver = CompositePoisson(hier, dtype)
     b, x = solver.new_vector(), solver.new_vector()
