@@ -199,21 +199,56 @@ class FreeBody(ImmersedBody):
         self.velocity, self.angular_velocity = U1, W1
         self.trajectory.append(self._snapshot(t_new))
 
+    def _make_fields(self, dtype) -> None:
+        super()._make_fields(dtype)
+        # row sums of I S whether or not the passes are scaled by them (see _adjust_pass)
+        self.rowsum = ti.Vector.field(3, dtype, shape=self.n)
+
+    def _gains(self, grid, x0) -> None:
+        scaled = self.precondition
+        self.precondition = True
+        super()._gains(grid, x0)
+        self.precondition = scaled
+        self.rowsum.copy_from(self.gain)
+        if not scaled:
+            self.gain.fill(1.0)
+        # Σ g ΔV, Σ g² ΔV (3,) m³ per component: the 2 x 2 systems of _adjust_pass
+        self._rowsum_moments = (np.asarray(kib.weighted_sum(self.rowsum, self.dV), dtype=float),
+                                np.asarray(kib.weighted_product_sum(self.rowsum, self.rowsum,
+                                                                    self.dV), dtype=float))
+
     def _adjust_pass(self, it: int, dt: float) -> None:
-        """Correct the rigid part of this pass's forcing (free directions only) so that it
-        spreads the target momentum (first pass) or none (later passes)."""
+        """Correct this pass's forcing F (free directions only) so that it carries the target
+        momentum (first pass) or none (later passes) twice over: into the grid, Σ F ΔV, and
+        into the velocity sampled back at the points, Σ g F ΔV (g: the row sums of I S, since
+        Σ_q ΔV_q I[S[F]]_q = Σ_p g_p F_p ΔV_p). A uniform correction can fix only the first:
+        the reshaping passes then change the sampled momentum by Σ (g − 1) F ΔV, so the body's
+        velocity and the momentum of the fluid it covers part (free-momentum drift 0.026 with
+        the uniform correction alone). Translation takes off a + b g per component (two
+        unknowns, two sums); rotation its rigid part on the grid's angular momentum."""
         centre, inertia = self._pass_frame
         c = ti.math.vec3(*centre)
-        net = np.asarray(kib.weighted_sum(self.F, self.dV), dtype=float)
         moment = np.asarray(kib.weighted_moment(self.F, self.dV, self.X, c), dtype=float)
         if it == 0:
-            net, moment = net - self._target[0], moment - self._target[1]
-        shift = np.where(self.free_translation, net / self.volume, 0.0)
+            moment = moment - self._target[1]
         spin = np.zeros(3)
         f = self.free_rotation
         if f.any():
             spin[f] = np.linalg.solve(inertia[np.ix_(f, f)], moment[f])
-        kib.remove_rigid(self.F, self.Ftot, self.X, c, ti.math.vec3(*shift), ti.math.vec3(*spin))
+            kib.remove_rigid(self.F, self.Ftot, self.X, c, ti.math.vec3(0.0, 0.0, 0.0),
+                             ti.math.vec3(*spin))
+        net = np.asarray(kib.weighted_sum(self.F, self.dV), dtype=float)
+        sampled = np.asarray(kib.weighted_product_sum(self.F, self.rowsum, self.dV), dtype=float)
+        if it == 0:
+            net, sampled = net - self._target[0], sampled - self._target[0]
+        g1, g2 = self._rowsum_moments
+        V = self.volume
+        det = V * g2 - g1 * g1
+        ok = self.free_translation & (det > 1e-9 * V * g2)
+        scale = np.where(ok, (V * sampled - g1 * net) / np.where(ok, det, 1.0), 0.0)
+        shift = np.where(self.free_translation, (net - scale * g1) / V, 0.0)
+        kib.remove_profile(self.F, self.Ftot, self.rowsum, ti.math.vec3(*shift),
+                           ti.math.vec3(*scale))
 
     def _snapshot(self, t: float):
         return (float(t), self.position.copy(), self.orientation.copy(), self.velocity.copy(),

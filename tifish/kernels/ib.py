@@ -250,6 +250,31 @@ def remove_rigid(force: ti.template(), total: ti.template(), points: ti.template
 
 
 @ti.kernel
+def remove_profile(force: ti.template(), total: ti.template(), gain: ti.template(),
+                   shift: ti.math.vec3, scale: ti.math.vec3):
+    """force -= shift + scale gain (per component), and the same from total: takes a part
+    uniform plus proportional to the interpolate-spread row sums out of a forcing, m/s²
+    (shift; scale likewise, gain is dimensionless). For the free body (`tifish.body.free`)."""
+    ti.loop_config(serialize=ti.static(one_thread(force.shape, LIGHT)))
+    for p in range(force.shape[0]):
+        d = shift + scale * gain[p]
+        force[p] -= d
+        total[p] -= d
+
+
+@ti.kernel
+def weighted_product_sum(vec: ti.template(), gain: ti.template(),
+                         volume: ti.template()) -> ti.math.vec3:
+    """Σ_p vec[p] gain[p] volume[p] per component (the momentum a spread forcing adds to the
+    velocity sampled back at the points, gain = the row sums of the interpolate-spread)."""
+    acc = ti.math.vec3(0.0)
+    ti.loop_config(serialize=ti.static(one_thread(vec.shape, LIGHT)))
+    for p in range(vec.shape[0]):
+        acc += vec[p] * gain[p] * volume[p]
+    return acc
+
+
+@ti.kernel
 def weighted_sum(vec: ti.template(), volume: ti.template()) -> ti.math.vec3:
     """Σ_p vec[p] volume[p] (for the total force or the internal momentum of a body)."""
     acc = ti.math.vec3(0.0)

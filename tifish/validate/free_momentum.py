@@ -25,6 +25,10 @@ PRESETS = {
     "quick": {"cycles": 3.0, "cells_per_length": 16.0, "margin": 0.4},
     "full": {"cycles": 3.0, "cells_per_length": 28.0, "margin": 0.6},
 }
+#: relative divergence left by the pressure solve (SPEC: rms(h ∇·u) / rms|u|). The fluid's
+#: momentum in the box is the first moment of that divergence, so the 1e-3 of the flow cases
+#: leaves box_momentum ≈ 5e-3 of the body's: tighter here, the case measures the coupling.
+PRESSURE_TOLERANCE = 1e-6
 TOLERANCE = 1e-3
 
 
@@ -83,7 +87,8 @@ def run(preset: str = "quick") -> dict:
         inside = inside_momentum(r.solver, r.body)
         rows.append(np.concatenate([grid, inside, r.body.momentum()]))
 
-    fr = free_larva_run(c["cycles"], c["cells_per_length"], c["margin"], on_step=record)
+    fr = free_larva_run(c["cycles"], c["cells_per_length"], c["margin"],
+                        pressure_tolerance=PRESSURE_TOLERANCE, on_step=record)
     a = np.array(rows)
     grid, inside, body = a[:, 0:3], a[:, 3:6], a[:, 6:9]
     scale = float(np.max(np.linalg.norm(body, axis=1)))
