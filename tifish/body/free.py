@@ -218,31 +218,45 @@ class FreeBody(ImmersedBody):
                                                                     self.dV), dtype=float))
 
     def _adjust_pass(self, it: int, dt: float) -> None:
-        """Correct this pass's forcing F (free directions only) so that it carries the target
-        momentum (first pass) or none (later passes) twice over: into the grid, Σ F ΔV, and
-        into the velocity sampled back at the points, Σ g F ΔV (g: the row sums of I S, since
-        Σ_q ΔV_q I[S[F]]_q = Σ_p g_p F_p ΔV_p). A uniform correction can fix only the first:
-        the reshaping passes then change the sampled momentum by Σ (g − 1) F ΔV, so the body's
-        velocity and the momentum of the fluid it covers part (free-momentum drift 0.026 with
-        the uniform correction alone). Translation takes off a + b g per component (two
-        unknowns, two sums); rotation its rigid part on the grid's angular momentum."""
+        """Correct this pass's forcing F in the free directions so that the momentum it carries
+        is the balance's, both into the grid, Σ F ΔV, and into the velocity sampled back at the
+        points, Σ g F ΔV (g: the row sums of I S, since Σ_q ΔV_q I[S[F]]_q = Σ_p g_p F_p ΔV_p):
+        the first pass carries the balance's momentum M into the grid and, as a uniform
+        forcing would, g1 M / V into the samples (g1 = Σ g ΔV); the later passes only reshape
+        the velocity inside and carry nothing. Translation takes off a + b g per component
+        (two unknowns, two sums); rotation its rigid part on the grid's angular momentum. Why
+        the second sum: without it the forcing that reshapes the velocity inside changes the
+        fluid momentum the body covers by Σ (g − 1) F ΔV, and the body's velocity and that
+        momentum part (free-momentum drift 0.026 before). Why not all of M into the samples
+        too (b ≈ 9 a in the first pass): a settling sphere then fell 5 % too fast, spinning.
+        Two rounds (rotation, translation), since each perturbs the other's sums slightly."""
         centre, inertia = self._pass_frame
         c = ti.math.vec3(*centre)
+        for _ in range(2):
+            self._remove_spin(it, c, inertia)
+            self._remove_translation(it)
+
+    def _remove_spin(self, it: int, c, inertia: np.ndarray) -> None:
+        f = self.free_rotation
+        if not f.any():
+            return
         moment = np.asarray(kib.weighted_moment(self.F, self.dV, self.X, c), dtype=float)
         if it == 0:
             moment = moment - self._target[1]
         spin = np.zeros(3)
-        f = self.free_rotation
-        if f.any():
-            spin[f] = np.linalg.solve(inertia[np.ix_(f, f)], moment[f])
-            kib.remove_rigid(self.F, self.Ftot, self.X, c, ti.math.vec3(0.0, 0.0, 0.0),
-                             ti.math.vec3(*spin))
+        spin[f] = np.linalg.solve(inertia[np.ix_(f, f)], moment[f])
+        kib.remove_rigid(self.F, self.Ftot, self.X, c, ti.math.vec3(0.0, 0.0, 0.0),
+                         ti.math.vec3(*spin))
+
+    def _remove_translation(self, it: int) -> None:
         net = np.asarray(kib.weighted_sum(self.F, self.dV), dtype=float)
-        sampled = np.asarray(kib.weighted_product_sum(self.F, self.rowsum, self.dV), dtype=float)
-        if it == 0:
-            net, sampled = net - self._target[0], sampled - self._target[0]
+        sampled = np.asarray(kib.weighted_product_sum(self.F, self.rowsum, self.dV),
+                             dtype=float)
         g1, g2 = self._rowsum_moments
         V = self.volume
+        if it == 0:
+            # the balance's momentum as a uniform forcing: its sampled part is g1 / V of it
+            net, sampled = net - self._target[0], sampled - self._target[0] * g1 / V
         det = V * g2 - g1 * g1
         ok = self.free_translation & (det > 1e-9 * V * g2)
         scale = np.where(ok, (V * sampled - g1 * net) / np.where(ok, det, 1.0), 0.0)
