@@ -21,9 +21,13 @@ from __future__ import annotations
 import numpy as np
 
 PRESETS = {
-    # beats of the wave, cells per body length, margin (ℓ); quick is free-larva quick's run
-    "quick": {"cycles": 3.0, "cells_per_length": 16.0, "margin": 0.4},
-    "full": {"cycles": 3.0, "cells_per_length": 28.0, "margin": 0.6},
+    # beats of the wave, cells per body length, margin (ℓ), time step (s); quick is
+    # free-larva quick's grid. The step: the drift left is the pressure solve's increment
+    # within the step, which the body's velocity (set before the projection) sees one step
+    # late, second order in dt: one beat at 16 cells/ℓ gives 1.02e-3 at 5e-5 s (the ci
+    # preset's step), 2.6e-4 at 2.5e-5 s.
+    "quick": {"cycles": 3.0, "cells_per_length": 16.0, "margin": 0.4, "dt": 2.5e-5},
+    "full": {"cycles": 3.0, "cells_per_length": 28.0, "margin": 0.6, "dt": 2.5e-5},
 }
 #: relative divergence left by the pressure solve (SPEC: rms(h ∇·u) / rms|u|). The fluid's
 #: momentum in the box is the first moment of that divergence, so the 1e-3 of the flow cases
@@ -49,9 +53,12 @@ def inside_momentum(solver, body) -> np.ndarray:
 
 
 def free_larva_run(cycles: float, cells_per_length: float, margin: float = 0.5,
-                   pressure_tolerance: float = 1e-3, on_step=None):
+                   pressure_tolerance: float = 1e-3, on_step=None, dt: float | None = None):
     """A FreeFlowRun of the 3 dpf steady wave for ``cycles`` beats; ``on_step(run)`` after
-    every flow step. Returns the run (stepped to the end, stress not sampled)."""
+    every flow step; dt (s) caps the preset's step. Returns the run (stepped to the end,
+    stress not sampled)."""
+    from dataclasses import replace
+
     from tifish.run import runtime
     from tifish.body.kinematics import BodyKinematics
     from tifish.run.config import load_preset
@@ -63,6 +70,8 @@ def free_larva_run(cycles: float, cells_per_length: float, margin: float = 0.5,
     seq = steady_swimmer(cycles=cycles)
     cfg = load_preset("ci", cells_per_length=cells_per_length, margin=margin,
                       pressure_tolerance=pressure_tolerance)
+    if dt is not None:
+        cfg = replace(cfg, max_dt=min(cfg.max_dt, float(dt)))
     run = FreeFlowRun(BodyKinematics(seq), cfg)
     n = int(np.ceil((run.t_end - run.t_start) / run.time_step()))
     dt = (run.t_end - run.t_start) / n
@@ -88,7 +97,7 @@ def run(preset: str = "quick") -> dict:
         rows.append(np.concatenate([grid, inside, r.body.momentum()]))
 
     fr = free_larva_run(c["cycles"], c["cells_per_length"], c["margin"],
-                        pressure_tolerance=PRESSURE_TOLERANCE, on_step=record)
+                        pressure_tolerance=PRESSURE_TOLERANCE, on_step=record, dt=c["dt"])
     a = np.array(rows)
     grid, inside, body = a[:, 0:3], a[:, 3:6], a[:, 6:9]
     scale = float(np.max(np.linalg.norm(body, axis=1)))
@@ -103,7 +112,8 @@ def run(preset: str = "quick") -> dict:
                                            / ell),
                "max_slip": float(fr.body.slip), "steps": int(fr.steps),
                "cells": int(np.prod(fr.domain.shape)), "points": int(fr.body.n),
-               "cycles": c["cycles"], "cells_per_length": c["cells_per_length"]}
+               "cycles": c["cycles"], "cells_per_length": c["cells_per_length"],
+               "dt": float((fr.t_end - fr.t_start) / fr.steps)}
     return {"metrics": metrics, "reference": {"momentum_drift_max": TOLERANCE,
                                               "expected": "zero (closed box at rest)"},
             "passed": bool(drift <= TOLERANCE)}
