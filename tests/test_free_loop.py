@@ -1,5 +1,6 @@
 """Tests of tifish.run.free_loop: the free body's pose as kinematics and as a swum sequence."""
 import numpy as np
+import pytest
 
 import tifish
 
@@ -47,3 +48,39 @@ def test_the_deformation_carries_no_momentum_about_the_centroid():
     speed = np.abs(u_def).max()
     assert speed > 0.0
     assert np.abs((u_def * body.volume_np[:, None]).sum(0)).max() < 1e-12 * speed * body.volume
+
+
+@pytest.mark.slow  # two runs in one process compile every kernel twice (as tests/test_loop.py)
+def test_a_free_run_resumed_from_a_capture_finishes_bit_for_bit_as_the_uninterrupted_one():
+    """Second method: the uninterrupted run; a capture without the body's trajectory is
+    refused before anything changes."""
+    from tifish.body.kinematics import BodyKinematics
+    from tifish.run.config import load_preset
+    from tifish.run.free_loop import FreeFlowRun
+    from tifish.run.snapshot import SnapshotMismatch
+    from tifish.synth.steady import steady_swimmer
+
+    tifish.init(arch="cpu", precision="f64", quiet=True)
+
+    def build():
+        cfg = load_preset("ci", None, cells_per_length=10.0, margin=0.3, duration=0.0015)
+        return FreeFlowRun(BodyKinematics(steady_swimmer(cycles=0.5, stations=41)), cfg)
+
+    original = build()
+    for _ in range(2):
+        original.advance_to_next_output()
+    arrays, meta = original.capture()
+    resumed = build()
+    partial = {k: v for k, v in arrays.items() if k != "free/trajectory/time"}
+    with pytest.raises(SnapshotMismatch, match="lacks free/trajectory/time"):
+        resumed.restore(partial, meta)
+    assert resumed.steps == 0 and len(resumed.body.trajectory) == 1   # refused untouched
+    resumed.restore(arrays, meta)
+    for run in (original, resumed):
+        while not run.finished:
+            run.advance_to_next_output()
+    assert resumed.steps == original.steps > 0
+    a, b = original.results(), resumed.results()
+    assert sorted(a) == sorted(b)
+    for key in a:
+        np.testing.assert_array_equal(a[key], b[key], err_msg=key)

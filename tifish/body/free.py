@@ -30,18 +30,25 @@ fluid velocity inside minus the deformation's own mean (zero here, since r is ta
 centroid), Ω = I⁻¹ (Σ r × u − L_def). Degrees of freedom that are not free (``translation``,
 ``rotation`` masks) stay at rest: planar (x, y, yaw) by default. The direct forcing towards U_b
 is `tifish.flow.ib.ImmersedBody`'s (multi-direct, preconditioned), with one change
-(``_adjust_pass``): each pass's forcing F has its rigid part corrected so that the momentum and
-angular momentum it spreads in the free directions are exactly those of the balance above,
-ρf Σ (U_b − I[u*]) ΔV in the first pass and nothing in later ones (which only reshape the
-velocity inside). Without it the gains (< 1 near the skin) make the forcing spread more than
-the balance assumed: a settling sphere in E4 oil fell 39 % too fast with two passes. Point volumes ΔV are the
-mass distribution: the body's density is uniform.
+(``_adjust_pass``): each pass's forcing F is corrected in the free directions so that the
+momentum it carries is the balance's twice over: into the grid, Σ F ΔV (ρf Σ (U_b − I[u*]) ΔV
+in the first pass, nothing in the later ones, which only reshape the velocity inside), and into
+the velocity the points sample back, Σ g F ΔV with g the row sums of I S (g1/V of the first
+pass's momentum, g1 = Σ g ΔV, as a uniform forcing gives; nothing in the later passes). Without
+the first, the gains (< 1 near the skin) make the forcing spread more than the balance assumed
+(a settling sphere in E4 oil fell 39 % too fast with two passes); without the second, the
+reshaping moves the fluid momentum the body covers away from the body's own momentum
+(free-momentum drift 0.026; 4e-4 with it). Point volumes ΔV are the mass distribution: the
+body's density is uniform.
 
-Measured (D/h 6, `tifish validate settling-sphere`): the maximum settling speeds of ten Cate's
-four oils within 2.7 %. Known shortfall: a sphere of ratio 2 released from rest starts at 0.32 g
-instead of the potential-flow (ρ − 1)/(ρ + ½) g = 0.40 g (tests/test_free.py, strict xfail): the
-smoothed kernel spreads part of the forcing's momentum outside the points that sample it, so
-the start-up sees too much added mass (about 1.1 ρf V instead of 0.5 ρf V).
+Measured: `tifish validate free-momentum` (quick) drift 4.0e-4; settling-sphere (D/h 6) E4 u_max
++2.2 % (see that module for all four oils). Known shortfall, the added mass: a sphere of ratio 2
+released from rest (tests/test_free.py, strict xfail) averages 0.318 g over its first 0.1 s at
+D/h 6 and 0.343 g at D/h 9, against the potential-flow (ρ − 1)/(ρ + ½) g = 0.40 g: effective
+added-mass coefficients 1.14 and 0.92 instead of 0.5, the excess (0.64, 0.42) falling about as
+h. It is the diffuse interface: the forcing reaches about a cell past the points (only g1/V ≈
+0.8 of a uniform forcing's momentum stays in the samples at D/h 6; the rest moves fluid outside
+them), and the pressure sees a body about a cell thicker.
 
 The force of the fluid on the body follows from Newton: F = ρp V (U^{n+1} − U^n)/dt −
 (ρp − ρf) V g (``fluid_force``), the torque from the angular momentum change; the immersed

@@ -23,6 +23,14 @@ from tifish.body.kinematics import BodyKinematics, HeadFrame
 from tifish.run.loop import FlowDiverged, FlowRun
 
 
+#: The free body's state in a capture (arrays), and the columns of its trajectory.
+FREE_STATE = ("position", "orientation", "velocity", "angular_velocity", "_spin",
+              "fluid_force", "fluid_torque", "_pos_now", "_vel_now")
+TRAJECTORY = ("time", "centre", "orientation", "velocity", "angular_velocity")
+FREE_ENTRIES = tuple(f"free/{k}" for k in FREE_STATE) + tuple(
+    f"free/trajectory/{k}" for k in TRAJECTORY)
+
+
 class BodyLeftDomain(FlowDiverged):
     """The free body's kernel support reached the edge of the flow box."""
 
@@ -128,8 +136,38 @@ class FreeFlowRun(FlowRun):
         data["free/angular_velocity"] = traj["angular_velocity"]
         return data
 
-    def capture(self):
-        raise NotImplementedError("free-swimming runs do not write checkpoints yet")
+    # --- checkpoints ---------------------------------------------------------------------
+    def capture(self) -> tuple[dict[str, np.ndarray], dict]:
+        """`FlowRun.capture` plus the free body's state (``FREE_ENTRIES``): its pose, rigid
+        velocities, angular momentum, last fluid force and torque, the points' positions and
+        velocities of the last step, and the trajectory so far. Everything else the body
+        holds (the point fields, gains, targets) is rebuilt from these at every step."""
+        arrays, meta = super().capture()
+        b = self.body
+        for name in FREE_STATE:
+            arrays[f"free/{name}"] = np.array(getattr(b, name), dtype=float)
+        for name, values in b.trajectory_arrays().items():
+            arrays[f"free/trajectory/{name}"] = values
+        return arrays, meta
+
+    def restore(self, arrays: dict[str, np.ndarray], meta: dict) -> None:
+        """Put a `capture` back (see `FlowRun.restore`); raises SnapshotMismatch, before
+        changing anything, if the free body's entries are missing or do not fit this body."""
+        from tifish.run.snapshot import SnapshotMismatch, check_names
+
+        free = {k: v for k, v in arrays.items() if k.startswith("free/")}
+        check_names(FREE_ENTRIES, free)
+        b = self.body
+        for name in FREE_STATE:
+            want = np.shape(getattr(b, name))
+            if free[f"free/{name}"].shape != want:
+                raise SnapshotMismatch(f"snapshot free/{name} has shape "
+                                       f"{free[f'free/{name}'].shape}, this body {want}")
+        super().restore({k: v for k, v in arrays.items() if k not in free}, meta)
+        for name in FREE_STATE:
+            setattr(b, name, free[f"free/{name}"].copy())
+        cols = [free[f"free/trajectory/{name}"] for name in TRAJECTORY]
+        b.trajectory = [(float(row[0]), *(np.array(c) for c in row[1:])) for row in zip(*cols)]
 
 
 def swum_sequence(kin: BodyKinematics, body, source: str):
