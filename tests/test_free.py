@@ -56,7 +56,8 @@ def _released_sphere(ratio: float, steps: int, dt: float = 0.01):
 
 @pytest.mark.xfail(strict=True, reason="known shortfall: the mean start-up acceleration is 0.318 "
                    "at D/h 6 (0.343 at D/h 9) against 0.400: an effective added-mass coefficient "
-                   "of 1.14 (0.92) instead of 0.5, the excess falling about as h (diffuse interface)")
+                   "of 1.14 (0.92) instead of 0.5, the excess falling about as h: the diffuse "
+                   "interface (a prescribed sphere accelerated on these grids: 1.32, 1.02)")
 def test_a_heavy_sphere_starts_with_the_added_mass_acceleration():
     """Potential flow: a sphere released from rest accelerates at (ρ − 1)/(ρ + ½) g (added
     mass ½ ρf V). Over the first 0.1 s at ν = 1e-3 the steady drag is negligible, the Basset

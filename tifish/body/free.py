@@ -48,7 +48,10 @@ D/h 6 and 0.343 g at D/h 9, against the potential-flow (ρ − 1)/(ρ + ½) g = 
 added-mass coefficients 1.14 and 0.92 instead of 0.5, the excess (0.64, 0.42) falling about as
 h. It is the diffuse interface: the forcing reaches about a cell past the points (only g1/V ≈
 0.8 of a uniform forcing's momentum stays in the samples at D/h 6; the rest moves fluid outside
-them), and the pressure sees a body about a cell thicker.
+them), and the pressure sees a body about a cell thicker. The prescribed-motion forcing has the
+same error, larger: a sphere driven at a constant 0.4 m/s² on the same grids, force from
+`ImmersedBody`'s momentum balance, gives added-mass coefficients 1.32 (D/h 6) and 1.02 (D/h 9).
+So the coupling does not add it; a finer grid (or a sharper forcing) removes it.
 
 The force of the fluid on the body follows from Newton: F = ρp V (U^{n+1} − U^n)/dt −
 (ρp − ρf) V g (``fluid_force``), the torque from the angular momentum change; the immersed
