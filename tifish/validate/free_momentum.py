@@ -15,6 +15,14 @@ momentum the flow actually holds inside the body after the step (slip left by th
 forcing and the projection, the pressure solve's tolerance). ``box_momentum`` (max |ρ Σ u h³|
 over the same scale) is the discrete form of the identity ∫ u dV = ∮ x (u·n) dS = 0 of a
 divergence-free field in a closed box. Must show: momentum_drift ≤ 1e-3.
+
+Measured (quick, 16 cells/ℓ, 3 beats, dt 2.5e-5 s, pressure tolerance 1e-6): drift 4.0e-4,
+box_momentum 1.1e-4. Where the drift was (one beat, per step): the forcing's reshaping passes
+changed the sampled momentum by up to 0.019 of the peak before they were made to keep it
+(`tifish.body.free`); what is left is the projection's change to it, 1.0e-3 at dt 5e-5 s and
+2.6e-4 at 2.5e-5 s (second order: the pressure increment of the step, which the body's velocity,
+set before the projection, sees a step late); the pressure tolerance 1e-3 of the other cases
+adds a box momentum of 5e-3.
 """
 from __future__ import annotations
 
