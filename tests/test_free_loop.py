@@ -80,7 +80,9 @@ def test_a_free_run_resumed_from_a_capture_finishes_bit_for_bit_as_the_uninterru
         while not run.finished:
             run.advance_to_next_output()
     assert resumed.steps == original.steps > 0
-    a, b = original.results(), resumed.results()
-    assert sorted(a) == sorted(b)
+    # every entry of the final state: solver fields, frames, the body and its trajectory
+    # (too short a run for results(), whose swum sequence needs six frames)
+    a, b = original.capture()[0], resumed.capture()[0]
+    assert sorted(a) == sorted(b) and len(a["free/trajectory/time"]) == original.steps + 1
     for key in a:
         np.testing.assert_array_equal(a[key], b[key], err_msg=key)

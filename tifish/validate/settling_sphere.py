@@ -20,8 +20,10 @@ Metrics per oil (prefix e1_ … e4_): ``u_max`` (m/s), ``u_max_rel_err`` against
 of the maximum, ``u_at_gap_1d_over_u_max`` (the slowdown one diameter above the bottom: the wall
 approach), ``max_spin`` (rad/s). Must show: |u_max_rel_err| ≤ 5 % for every oil run (quick: E4
 only, the cheapest; full: all four; both at D/h = 6, the grid of the measurements so far).
-Measured (D/h 6, two momentum-exact forcing passes): u_max_rel_err E1 −2.7 %, E2 +1.2 %,
-E3 +0.5 %, E4 −0.4 %. Not compared yet: the velocity histories (their figures are not
+Measured (D/h 6, two forcing passes that keep both the grid's and the sampled momentum,
+`tifish validate settling-sphere --preset full`, 444 s): u_max_rel_err E1 −2.9 %, E2 +1.1 %,
+E3 +0.8 %, E4 +2.2 %; max_spin 0.0015–0.019 rad/s (with the grid's momentum alone: −2.7 %,
++1.2 %, +0.5 %, −0.4 %). Not compared yet: the velocity histories (their figures are not
 digitised here); ``u_at_gap_1d_over_u_max`` is reported without a reference.
 """
 from __future__ import annotations
