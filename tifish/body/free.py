@@ -53,6 +53,13 @@ same error, larger: a sphere driven at a constant 0.4 m/s² on the same grids, f
 `ImmersedBody`'s momentum balance, gives added-mass coefficients 1.32 (D/h 6) and 1.02 (D/h 9).
 So the coupling does not add it; a finer grid (or a sharper forcing) removes it.
 
+Known cost of holding the sampled momentum: on the thin larva at 16 cells/ℓ the row sums g vary
+little, so the a + b g correction takes away much of each pass, and the slip before the last
+pass roughly doubles (0.027 -> 0.059 m/s over 1.5 beats at dt 5e-5 s); the swum path converges
+more slowly in dt: centre displacement after 1.5 beats (x, y) µm, dt 5e-5 / 2.5e-5 / 1.25e-5 s:
+(118, 88) / (57, 69) / (−43, 90) here, against (−7, 76) / (−32, 90) with the grid's momentum
+alone. Other shapes (g^m (a + b g), m = −1, 1, 3) and 3 or 4 passes did not bring it back.
+
 The force of the fluid on the body follows from Newton: F = ρp V (U^{n+1} − U^n)/dt −
 (ρp − ρf) V g (``fluid_force``), the torque from the angular momentum change; the immersed
 boundary's own momentum balance (``force``, ``torque`` of ImmersedBody) is kept beside it.
