@@ -18,6 +18,13 @@ Published speeds to compare with: about 8 ℓ/s for a 3 dpf cyclic swimmer (Mül
 2004, J Exp Biol 207), 7–21 ℓ/s in self-propelled CFD of 3 and 5 dpf larvae (Li et al. 2012,
 J Exp Biol 215). Must show: the free run stays finite to the end, m_rel_diff ≤ 0.02,
 beam_residual_rms ≤ 0.05.
+
+Measured (passes that hold the sampled momentum, `tifish.body.free`): quick speed 4.37 ℓ/s,
+m_rel_diff 0.017, beam_residual_rms 0.143, momentum_error 1.98 (117 s); full (28 cells/ℓ, 6
+beats, 903 s) speed 7.1 ℓ/s, yaw_amplitude 0.53 rad, lateral_recoil 0.010 ℓ, m_rel_diff 0.0033,
+beam_residual_rms 0.134, momentum_error 1.50, torque_error 1.34. The residual goes with
+momentum_error: the skin-stress force does not balance the swum body's m dV_c/dt, which the
+coupling itself holds (its force is Newton's); the stress sampling, not the path, is off.
 """
 from __future__ import annotations
 
