@@ -24,7 +24,8 @@ m_rel_diff 0.017, beam_residual_rms 0.143, momentum_error 1.98 (117 s); full (28
 beats, 903 s) speed 7.1 ℓ/s, yaw_amplitude 0.53 rad, lateral_recoil 0.010 ℓ, m_rel_diff 0.0033,
 beam_residual_rms 0.134, momentum_error 1.50, torque_error 1.34. The residual goes with
 momentum_error: the skin-stress force does not balance the swum body's m dV_c/dt, which the
-coupling itself holds (its force is Newton's); the stress sampling, not the path, is off.
+coupling's own force (Newton's) does by construction; so the stress sampling is the first
+suspect (not checked further).
 """
 from __future__ import annotations
 
