@@ -36,10 +36,69 @@ from tifish.amr.ghosts import lagrange as lagrange_weights
 from tifish.amr.layout import LevelLayout
 
 
-def _periodic_only(level: LevelLayout) -> None:
-    if not all(level.periodic):
-        raise NotImplementedError("refined velocity ghosts: walls, inflow and outflow are "
-                                  "not built yet (periodic boxes only)")
+# side kinds (as `tifish.flow.boundary`)
+PERIODIC, NOSLIP, FREESLIP, INFLOW, OUTFLOW = 0, 1, 2, 3, 4
+
+
+def touches_side(level: LevelLayout) -> bool:
+    """Whether a block of ``level`` has a cell on a non-periodic side of the box."""
+    if not len(level.blocks):
+        return False
+    nb = level.block_counts
+    for a in range(3):
+        if not level.periodic[a] and (np.any(level.blocks[:, a] == 0)
+                                      or np.any(level.blocks[:, a] == nb[a] - 1)):
+            return True
+    return False
+
+
+def _wrap_periodic(level: LevelLayout, F: np.ndarray) -> np.ndarray:
+    """Faces F (…, 3) wrapped on periodic axes only (faces on the box's sides stay put)."""
+    F = np.array(F, dtype=np.int64, copy=True)
+    for a in range(3):
+        if level.periodic[a]:
+            F[..., a] %= level.cells[a]
+    return F
+
+
+def side_images(level: LevelLayout, F: np.ndarray, axis: int, sides) -> list:
+    """Terms [(faces (m, 3), weights (m,))] (zero weights to be dropped) whose weighted sum is the value of component
+    ``axis`` at faces F (m, 3) beyond a non-periodic side, as the uniform solver's
+    `tifish.kernels.stencil.ghost` images them: the normal component is odd about a wall's
+    face (at an inflow: 2 u_side - u_image, the side face holding the inflow value) and
+    clamped to the side face at an outflow; a tangential one is odd about a no-slip wall
+    (an inflow's tangential components must be 0) and even at free-slip walls and outflows.
+    ``sides``: six kinds (x lo, x hi, y lo, ...)."""
+    terms = [(np.array(F, dtype=np.int64, copy=True), np.ones(len(F)))]
+    for a in range(3):
+        if level.periodic[a]:
+            continue
+        n = level.cells[a]
+        normal = a == axis
+        top = n if normal else n - 1
+        out = []
+        for Fs, ws in terms:
+            below, above = Fs[:, a] < 0, Fs[:, a] > top
+            kind = np.where(below, sides[2 * a], np.where(above, sides[2 * a + 1], -1))
+            img = Fs.copy()
+            img[:, a] = np.where(below, (0 if normal else -1) - Fs[:, a],
+                                 np.where(above, (2 * n if normal else 2 * n - 1) - Fs[:, a],
+                                          Fs[:, a]))
+            side = Fs.copy()
+            side[:, a] = np.where(below, 0, n)
+            outside = below | above
+            if normal:
+                clamp = outside & (kind == OUTFLOW)
+                img[clamp] = side[clamp]
+                sign = np.where(outside & ~clamp, -1.0, 1.0)
+                inflow = outside & (kind == INFLOW)
+                if inflow.any():     # full length: weight 0 where not an inflow
+                    out.append((side, np.where(inflow, 2.0 * ws, 0.0)))
+            else:
+                sign = np.where(outside & ((kind == NOSLIP) | (kind == INFLOW)), -1.0, 1.0)
+            out.append((img, sign * ws))
+        terms = out
+    return terms
 
 
 def face_dims(level: LevelLayout, axis: int) -> tuple[int, int, int]:
@@ -70,11 +129,11 @@ def canonical_face(level: LevelLayout, F: np.ndarray, axis: int) -> np.ndarray:
     -1 where the level holds no copy."""
     e = np.zeros(3, dtype=np.int64)
     e[axis] = 1
-    F = level.wrap(F)
+    F = _wrap_periodic(level, F)
     s1 = level.slot_of_block(F // level.block)
     l1 = F - (F // level.block) * level.block + level.ghost
     first = np.where(s1 >= 0, face_flat(level, np.maximum(s1, 0), l1, axis), -1)
-    below = level.wrap(F - e)
+    below = _wrap_periodic(level, F - e)
     slot = level.slot_of_block(below // level.block)
     loc = below - (below // level.block) * level.block + level.ghost + e
     second = np.where(slot >= 0, face_flat(level, np.maximum(slot, 0), loc, axis), -1)
@@ -94,10 +153,17 @@ def own_mask(level: LevelLayout, axis: int) -> np.ndarray:
 
 
 def build_face_ghost_table(level: LevelLayout, parent: LevelLayout | None, ratio: int,
-                           axis: int) -> GhostTable:
+                           axis: int, sides=None) -> GhostTable:
     """Copy rows for ghost faces and non-canonical own faces, interpolation rows for
-    coarse-fine ghost faces (see the module docstring)."""
-    _periodic_only(level)
+    coarse-fine ghost faces (see the module docstring), image rows (`side_images`) for
+    ghost faces beyond a non-periodic side; ``sides``: the six side kinds (needed when the
+    box is not periodic)."""
+    if not all(level.periodic):
+        if sides is None:
+            raise ValueError("a box with non-periodic sides needs their kinds")
+        if parent is not None and touches_side(level):
+            raise NotImplementedError("a refined level touching a wall, inflow or outflow "
+                                      "side is not built yet: keep finer levels inside")
     g, B = level.ghost, level.block
     loc_all = np.stack(np.meshgrid(*[np.arange(d) for d in face_dims(level, axis)],
                                    indexing="ij"), -1).reshape(-1, 3)
@@ -115,12 +181,31 @@ def build_face_ghost_table(level: LevelLayout, parent: LevelLayout | None, ratio
     # an upper own face is its own canonical copy when no block lies above it
     keep = ~(is_upper & ((src < 0) | (src == dst)))
     dst, src, F, slot, is_upper = dst[keep], src[keep], F[keep], slot[keep], is_upper[keep]
-    hit = src >= 0
+    beyond = np.zeros(len(F), dtype=bool)
+    for a in range(3):
+        if not level.periodic[a]:
+            top = level.cells[a] if a == axis else level.cells[a] - 1
+            beyond |= (F[:, a] < 0) | (F[:, a] > top)
+    hit = (src >= 0) & ~beyond
     rows = [dst[hit]]
     cnt = [np.ones(hit.sum(), dtype=np.int64)]
     srcs = [src[hit]]
     pars = [np.zeros(hit.sum(), dtype=np.int64)]
     ws = [np.ones(hit.sum())]
+    if beyond.any():
+        terms = side_images(level, F[beyond], axis, sides)
+        flat = np.stack([canonical_face(level, f, axis) for f, _ in terms], 1)
+        wt = np.stack([np.broadcast_to(w, (beyond.sum(),)) for _, w in terms], 1)
+        used = wt != 0
+        if np.any(used & (flat < 0)):
+            raise NestingError("a side image lies outside level 0")
+        rows.append(dst[beyond])
+        cnt.append(used.sum(1).astype(np.int64))
+        srcs.append(flat[used])
+        pars.append(np.zeros(used.sum(), dtype=np.int64))
+        ws.append(wt[used])
+        src = np.where(beyond, 0, src)
+        hit |= beyond
     miss = np.nonzero(~hit)[0]
     if len(miss):
         if parent is None:

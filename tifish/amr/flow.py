@@ -14,7 +14,9 @@ One step (t^n → t^n + dt), one dt for all levels (no subcycling), as the unifo
              ghosts of the composite operator, so the composite divergence vanishes to the
              solver's tolerance), then restricted again; p^{n+1} = p^n + ρ ψ / dt.
 
-Periodic boxes only for now (walls, inflow and outflow ghosts for velocities are not built).
+The box's sides are those of `tifish.flow.boundary.Boundary` (periodic, walls, inflow, the
+convective outflow), set on level 0's boundary faces as the uniform solver sets them
+(`tifish.amr.sides`); finer levels must stay inside the box for now.
 """
 from __future__ import annotations
 
@@ -31,6 +33,9 @@ from tifish.amr.face_ghosts import (build_face_ghost_table, face_dims, face_flat
                                     face_strides, face_restriction_table)
 from tifish.amr.hierarchy import Hierarchy
 from tifish.amr.poisson import CompositePoisson
+from tifish.amr.sides import SideFaces
+from tifish.flow.boundary import INFLOW, Boundary
+from tifish.flow.solver import FlowSolver
 from tifish.kernels import amr as K
 from tifish.kernels import amr_flow as KF
 
@@ -57,7 +62,17 @@ class AMRFlow:
     U (m/s), the uniform solver's criterion: rms(h_f ∇·u) ≤ tolerance · U."""
 
     def __init__(self, hierarchy: Hierarchy, dtype, density: float, viscosity: float,
-                 tolerance: float = 1e-10, velocity_scale: float | None = None):
+                 tolerance: float = 1e-10, velocity_scale: float | None = None,
+                 boundary: Boundary | None = None):
+        self.boundary = boundary or Boundary.periodic()
+        if tuple(self.boundary.periodic_axes()) != tuple(hierarchy.periodic):
+            raise ValueError("the boundary's periodic axes differ from the hierarchy's")
+        inflow = np.asarray(self.boundary.inflow_velocity, dtype=float)
+        sides = self.boundary.codes()
+        for a in range(3):
+            if INFLOW in sides[2 * a:2 * a + 2] and np.any(np.delete(inflow, a) != 0):
+                raise NotImplementedError("an inflow with tangential velocity on the "
+                                          "refined solver")
         self.hier = hierarchy
         self.dtype = dtype
         self.density = float(density)
@@ -71,10 +86,12 @@ class AMRFlow:
             parent = hierarchy.levels[l - 1] if l else None
             for c in range(3):
                 lf.ghosts[c] = device.DeviceGhosts(
-                    build_face_ghost_table(lf.layout, parent, r, c), dtype)
+                    build_face_ghost_table(lf.layout, parent, r, c, sides), dtype)
                 if l:
                     pf, cf = face_restriction_table(lf.layout, parent, r, c)
                     lf.restrict[c] = (device.index_array(pf), device.index_array(cf))
+        self.sides = SideFaces(hierarchy.levels[0], sides, inflow, dtype)
+        self.conv_speed = FlowSolver._convective_speed(self)
         self.p = self.poisson.new_vector()
         self.psi = self.poisson.new_vector()
         self.div = self.poisson.new_vector()
@@ -105,6 +122,7 @@ class AMRFlow:
         with self._phase("forcing"):
             for forcing in self.forcings:
                 forcing.apply(self, dt)
+        self.sides.apply(self.levels[0].u)
         self.project(dt)
         self.time += dt
         self.step_count += 1
@@ -129,6 +147,7 @@ class AMRFlow:
             for c in range(3):
                 KF.momentum_rhs(lf.u[c], lf.u[(c + 1) % 3], lf.u[(c + 2) % 3], lf.H[c][new],
                                 lf.lay, c, nb, B, g, 1.0 / lay.h, self.nu)
+        self.sides.outflow_update(self.levels[0].u, self.conv_speed * dt / self.hier.levels[0].h)
         for l, lf in enumerate(self.levels):
             lay = lf.layout
             nb, B, g = lay.n_blocks, lay.block, lay.ghost
@@ -136,6 +155,7 @@ class AMRFlow:
                 KF.ab2_update(lf.u[c], lf.H[c][new], lf.H[c][1 - new], self.p[l], lf.lay, c,
                               nb, B, g, dt * (1.0 + 0.5 * ratio), dt * 0.5 * ratio,
                               dt / (self.density * lay.h))
+        self.sides.apply(self.levels[0].u, balance=False)
 
     def project(self, dt: float | None) -> None:
         """Make the composite velocity divergence free; with ``dt``, p += ρ ψ / dt."""
@@ -237,6 +257,8 @@ class AMRFlow:
                     pos[:, c] -= 0.5 * lay.h
                     arr[face_flat(lay, s, loc, c)] = fn(pos, c, lay.h)
                 lf.u[c].from_numpy(arr.astype(np_t))
+        self.sides.outflow_update(self.levels[0].u, 0.0)   # outflow faces keep their values
+        self.sides.apply(self.levels[0].u)
         self.synchronise_velocity()
 
     def velocity_error(self, fn) -> tuple[float, float]:

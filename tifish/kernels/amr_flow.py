@@ -131,3 +131,45 @@ def block_max_abs(x: nd, mask: nd, partial: nd, nb: ti.i32, B: ti.i32, n: ti.i32
             if mask[idx] != 0:
                 m = ti.max(m, ti.abs(ti.cast(x[idx], ti.f64)))
         partial[s] = m
+
+
+# --- the box's non-periodic sides (level 0): one row per boundary face ---------------------
+OUTFLOW = 4
+
+
+@ti.kernel
+def side_outflow(f: nd, faces: nd, inner: nd, kinds: nd, store: nd, courant: float):
+    """store = the convective outflow update f - C (f - f_inner) on outflow rows (from u^n)."""
+    for r in range(faces.shape[0]):
+        if kinds[r] == OUTFLOW:
+            v = f[faces[r]]
+            store[r] = v - courant * (v - f[inner[r]])
+
+
+@ti.kernel
+def side_set(f: nd, faces: nd, store: nd):
+    """Boundary faces ← their stored values (walls 0, inflow, outflow)."""
+    for r in range(faces.shape[0]):
+        f[faces[r]] = store[r]
+
+
+@ti.kernel
+def side_flux(f: nd, faces: nd, outward: nd, kinds: nd, out: ti.template()):
+    """out[0] += inward flux through non-outflow rows, out[1] += outward flux through outflow
+    rows, out[2] += outflow rows (velocity × faces)."""
+    for r in range(faces.shape[0]):
+        v = outward[r] * f[faces[r]]
+        if kinds[r] == OUTFLOW:
+            out[1] += ti.cast(v, ti.f64)
+            out[2] += 1.0
+        else:
+            out[0] -= ti.cast(v, ti.f64)
+
+
+@ti.kernel
+def side_shift(f: nd, faces: nd, outward: nd, kinds: nd, store: nd, delta: float):
+    """Outflow rows: f and store += delta outwards."""
+    for r in range(faces.shape[0]):
+        if kinds[r] == OUTFLOW:
+            f[faces[r]] += outward[r] * delta
+            store[r] = f[faces[r]]
