@@ -171,8 +171,11 @@ class AMRFlow:
                 rtol = 0.0
                 atol = (self.tolerance * self.velocity_scale / self.hier.finest.h
                         * math.sqrt(self.poisson.volume))
+            # at least one cycle per step, as the uniform solver: a warm start that already
+            # meets a loose tolerance in the mean leaves the divergence near the body
             self.last_residual = self.poisson.solve_fac(self.div, self.psi, rtol=rtol,
-                                                        atol=atol, max_cycles=60)
+                                                        atol=atol, max_cycles=60,
+                                                        min_cycles=int(dt is not None))
         self.last_iterations = self.poisson.last_iterations
         for lf, psi in zip(self.levels, self.psi):
             lay = lf.layout

@@ -326,11 +326,12 @@ class CompositePoisson:
         return res
 
     def solve_fac(self, b: list, x: list, rtol: float = 1e-10, atol: float = 0.0,
-                  max_cycles: int = 20) -> float:
+                  max_cycles: int = 20, min_cycles: int = 0) -> float:
         """FAC cycles x += V(b - L x) from x until ‖r‖ ≤ max(rtol ‖b‖, atol); falls back to
         `solve` (BiCGStab) if a cycle reduces the residual by less than half. One V-cycle and
         one operator per cycle, where a BiCGStab iteration takes two of each: the projection
-        of a time step, warm-started, usually needs one or two cycles."""
+        of a time step, warm-started, usually needs one or two cycles (at least
+        ``min_cycles``)."""
         self.remove_mean(b)
         r, z = self._scratch_pair()
         target = max(rtol * math.sqrt(self.dot(b, b)), atol)
@@ -341,7 +342,7 @@ class CompositePoisson:
             return self.solve(b, x, rtol=rtol, atol=atol)
         self.last_history = [res]
         cycles = 0
-        while res > target and cycles < max_cycles:
+        while (res > target or cycles < min_cycles) and cycles < max_cycles:
             self.vcycle(r, z)
             self.axpby(x, z, x, 1.0, 1.0)
             cycles += 1

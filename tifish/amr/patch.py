@@ -1,0 +1,144 @@
+"""The finest level near a body as a dense box: the immersed boundary and the skin stress on a
+refined hierarchy.
+
+The body's kernels (`tifish.flow.ib.ImmersedBody`: interpolation, multi-direct forcing,
+spreading, the momentum balance; `tifish.forces.traction`: the offset-skin traction) work on a
+dense `tifish.flow.grid.Grid`. A `FinestPatch` is such a grid over a box of the finest level
+(by default the bounding box of its blocks, grown by the widest delta support): before the
+forcing its faces are gathered from the block pool (the predicted u*), the body acts on them,
+and the faces are scattered back (the canonical copy of every face, once), so the forcing
+acts on the finest level's own faces and the composite projection that follows sees them as
+they are. Faces of the box that the finest level does not hold read 0 and are flagged
+(``absent``): a Lagrangian point or a skin sample whose support touches one is a violation
+(`SupportError`), so nothing is ever interpolated from, or spread onto, a coarser level by
+accident. The copy costs one pass over the box's faces per step (the box is the finest level's
+extent: small against the step).
+"""
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+import taichi as ti
+
+from tifish.amr import device
+from tifish.amr.face_ghosts import canonical_face
+from tifish.kernels import amr_patch as KP
+from tifish.kernels import ib as kib
+
+
+class SupportError(RuntimeError):
+    """A Lagrangian point's or skin sample's support leaves the finest level."""
+
+
+class FinestPatch:
+    """A dense grid over the cells ``lo`` .. ``hi`` (exclusive; finest-level global cell
+    indices, (3,)) of ``flow``'s finest level; default the bounding box of its blocks grown
+    by ``margin`` cells."""
+
+    def __init__(self, flow, lo=None, hi=None, margin: int = 3):
+        from tifish.flow.grid import Grid
+        self.flow = flow
+        lay = flow.hier.finest
+        self.level = len(flow.hier.levels) - 1
+        if lo is None or hi is None:
+            lo = lay.blocks.min(0) * lay.block - margin
+            hi = (lay.blocks.max(0) + 1) * lay.block + margin
+        self.lo = np.asarray(lo, dtype=np.int64)
+        self.hi = np.asarray(hi, dtype=np.int64)
+        shape = tuple(int(v) for v in self.hi - self.lo)
+        self.grid = Grid(shape, lay.h, flow.hier.origin + self.lo * lay.h)
+        self.faces, self.absent = [], []
+        for c in range(3):
+            fs = self.grid.face_shape(c)
+            I = np.stack(np.meshgrid(*[np.arange(n) for n in fs], indexing="ij"), -1)
+            flat = canonical_face(lay, (I + self.lo).reshape(-1, 3), c).reshape(fs)
+            self.faces.append(device.index_array(flat))
+            miss = ti.field(self.grid.dtype, shape=fs)
+            miss.from_numpy((flat < 0).astype(np.float32 if self.grid.dtype == ti.f32
+                                              else np.float64))
+            self.absent.append(miss)
+        I = np.stack(np.meshgrid(*[np.arange(n) for n in shape], indexing="ij"), -1)
+        G = (I + self.lo).reshape(-1, 3)
+        inside = np.all((G >= 0) & (G < np.asarray(lay.cells)), axis=1)
+        cells = np.full(len(G), -1, dtype=np.int64)
+        cells[inside] = lay.locate(lay.wrap(G[inside]))
+        self.cells = device.index_array(cells.reshape(shape))
+        self._probe = None
+
+    # --- copies ------------------------------------------------------------------------
+    def gather_velocity(self) -> None:
+        u = self.flow.levels[self.level].u
+        for c, f in enumerate((self.grid.u, self.grid.v, self.grid.w)):
+            KP.gather(f, u[c], self.faces[c])
+
+    def scatter_velocity(self) -> None:
+        u = self.flow.levels[self.level].u
+        for c, f in enumerate((self.grid.u, self.grid.v, self.grid.w)):
+            KP.scatter(f, u[c], self.faces[c])
+
+    def gather_pressure(self) -> None:
+        KP.gather(self.grid.p, self.flow.p[self.level], self.cells)
+
+    def gather(self) -> None:
+        """Velocity and pressure of the finest level into the box (after a step)."""
+        self.flow.synchronise_velocity()
+        self.gather_velocity()
+        self.gather_pressure()
+
+    # --- support checks ----------------------------------------------------------------
+    def violations(self, points: np.ndarray, width: int) -> int:
+        """Points (P, 3) m whose delta support (``width`` cells) touches a face the finest
+        level does not hold, or leaves the box."""
+        pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        g = self.grid
+        s = (pts - g.origin) / g.h
+        out = np.any((s < 0.5 * width) | (s > np.asarray(g.shape) - 0.5 * width), axis=1)
+        if self._probe is None or self._probe[0].shape[0] != len(pts):
+            self._probe = (ti.Vector.field(3, g.dtype, shape=len(pts)),
+                           ti.Vector.field(3, g.dtype, shape=len(pts)))
+        X, val = self._probe
+        X.from_numpy(pts.astype(np.float32 if g.dtype == ti.f32 else np.float64))
+        x0 = ti.math.vec3(*[float(v) for v in g.origin])
+        for c in range(3):
+            kib.interpolate_face(self.absent[c], X, val, c, x0, g.h, width)
+        out |= np.any(val.to_numpy() > 0, axis=1)
+        return int(out.sum())
+
+
+class FinestLevelBody:
+    """A `tifish.flow.ib.ImmersedBody` (or a subclass) acting on the finest level of an
+    `tifish.amr.flow.AMRFlow` through a `FinestPatch`: append it to ``flow.forcings``.
+    ``force``, ``torque``, ``slip`` and ``force_history()`` are the body's."""
+
+    def __init__(self, body, patch: FinestPatch):
+        self.body = body
+        self.patch = patch
+        self._checked = False
+
+    def _view(self, flow):
+        return SimpleNamespace(grid=self.patch.grid, time=flow.time, density=flow.density,
+                               viscosity=flow.density * flow.nu, nu=flow.nu)
+
+    def apply(self, flow, dt: float) -> None:
+        if self.body.motion is not None or not self._checked:
+            pos, _ = self.body.state(flow.time + dt)
+            bad = self.patch.violations(pos, self.body.width)
+            if bad:
+                raise SupportError(f"{bad} of {len(pos)} immersed-boundary points have "
+                                   f"a support outside the finest level at t = "
+                                   f"{flow.time + dt:.6g} s: refine further around the body")
+            self._checked = True
+        self.patch.gather_velocity()
+        self.body.apply(self._view(flow), dt)
+        self.patch.scatter_velocity()
+
+    def view(self, flow):
+        """A solver-like view of the box (``grid``, ``viscosity``, ``density``) for
+        `tifish.forces.traction` after `FinestPatch.gather`."""
+        return self._view(flow)
+
+    def __getattr__(self, name):
+        if name == "body":
+            raise AttributeError(name)
+        return getattr(self.body, name)

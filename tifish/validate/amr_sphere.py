@@ -1,0 +1,165 @@
+"""Validation `amr-sphere`: the Re 100 sphere of `sphere-re100` on a refined hierarchy, against
+the uniform grid at the same finest spacing in the same run.
+
+Set-up as `tifish.validate._sphere.fixed_sphere` (D = U = ρ = 1, µ = 1/Re, inflow upstream,
+convective outflow downstream, free-slip side walls, impulsive start, one fixed step from
+the finest cells, C_d from the immersed boundary's momentum balance averaged over the end of
+the run). The hierarchy refines by 2 per level from level 0 (D/h = d_over_h / 2^L) around the
+sphere and its near wake: each finer level covers the box ``boxes`` (in D, about the sphere's
+centre), the finest one holds every Lagrangian point's support (`tifish.amr.patch`). The body
+acts on the finest level; the coarse levels see it through the composite projection.
+
+Metrics: ``cd_amr``, ``cd_uniform``, ``cd_rel_diff``; ``cell_ratio`` (uniform cells over the
+composite grid's active cells); ``time_ratio`` (uniform wall time over refined, same run,
+same steps, same pressure tolerance); ``max_div`` (max |∇·u| h_f / U over the composite grid
+after a projection to the precision's floor at the end; ``max_div_step``: what the run's own
+steps, at their tolerance, leave); ``cd_stress`` (the traction on a sphere 1.33 h_f outside
+the body, sampled on the finest level over the averaging window, as `sphere-re100-stress`
+does on a uniform grid) and ``cd_stress_rel`` (its difference from ``cd_amr``).
+``fine`` (finest D/h 24, side walls 16 D apart, no uniform run): ``cd_amr`` against Johnson &
+Patel's 1.087.
+"""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+RE = 100.0
+CD_REFERENCE = 1.087
+OFFSET_CELLS = 1.33
+
+# boxes: per finer level, (lo, hi) in D about the sphere's centre, coarsest first
+PRESETS = {
+    "quick": {"d_over_h": 8, "levels": 1, "upstream": 4.0, "downstream": 8.0, "lateral": 8.0,
+              "t_end": 8.0, "average": 2.0, "samples": 4,
+              "boxes": [((-1.25, -1.25, -1.25), (3.5, 1.25, 1.25))],
+              "uniform": True, "tolerance": 0.02},
+    "full": {"d_over_h": 12, "levels": 2, "upstream": 6.0, "downstream": 10.0,
+             "lateral": 12.0, "t_end": 20.0, "average": 3.0, "samples": 6,
+             "boxes": [((-2.5, -2.5, -2.5), (7.0, 2.5, 2.5)),
+                       ((-1.0, -1.0, -1.0), (3.0, 1.0, 1.0))],
+             "uniform": True, "tolerance": 0.01},
+    "fine": {"d_over_h": 24, "levels": 3, "upstream": 6.0, "downstream": 10.0,
+             "lateral": 16.0, "t_end": 20.0, "average": 3.0, "samples": 6,
+             "boxes": [((-3.0, -3.0, -3.0), (9.0, 3.0, 3.0)),
+                       ((-1.5, -1.5, -1.5), (4.5, 1.5, 1.5)),
+                       ((-0.8, -0.8, -0.8), (2.5, 0.8, 0.8))],
+             "uniform": False, "tolerance": 0.01},
+}
+
+
+def _level0(cfg):
+    h0 = 1.0 / (cfg["d_over_h"] / 2 ** cfg["levels"])
+    lengths = np.array([cfg["upstream"] + cfg["downstream"], cfg["lateral"], cfg["lateral"]])
+    # level-0 cells: multiples of 4 so the level-0 blocks and the multigrid below fit
+    cells = tuple(int(4 * math.ceil(L / h0 / 4 - 1e-9)) for L in lengths)
+    origin = np.array([-cfg["upstream"], -0.5 * cells[1] * h0, -0.5 * cells[2] * h0])
+    return cells, h0, origin
+
+
+def refined_sphere(cfg: dict, log_every: int = 0) -> dict:
+    """The sphere on the hierarchy of ``cfg`` (a `PRESETS` entry); C_d, stress, counts."""
+    import taichi as ti
+
+    from tifish.amr.flow import AMRFlow
+    from tifish.amr.hierarchy import Hierarchy
+    from tifish.amr.patch import FinestLevelBody, FinestPatch
+    from tifish.body.sphere import sphere_cloud
+    from tifish.flow.boundary import Boundary
+    from tifish.flow.grid import real_type
+    from tifish.flow.ib import RETRACTION, ImmersedBody
+    from tifish.forces.offset import sphere_surface
+    from tifish.forces.traction import surface_force
+    from tifish.validate import _sphere
+
+    cells, h0, origin = _level0(cfg)
+    boxes = [(np.asarray(lo) - origin, np.asarray(hi) - origin) for lo, hi in cfg["boxes"]]
+    hier = Hierarchy.from_boxes(cells, h0, boxes, refine_ratio=2, block=8,
+                                periodic=(False, False, False), origin=origin)
+    dtype = real_type()
+    flow = AMRFlow(hier, dtype, _sphere.RHO, _sphere.RHO * _sphere.U * _sphere.D / RE,
+                   tolerance=1e-3, velocity_scale=_sphere.U,
+                   boundary=Boundary.channel(_sphere.U, lateral="freeslip"))
+    h = hier.finest.h
+    pos, vol = sphere_cloud(0.5 * _sphere.D, 0.75 * h, retraction=RETRACTION * h)
+    body = FinestLevelBody(ImmersedBody(pos, vol, iterations=2, kernel="roma3"),
+                           FinestPatch(flow))
+    flow.forcings.append(body)
+    flow.set_velocity(lambda X, c, _h: np.full(len(X), _sphere.U if c == 0 else 0.0))
+    t_end, average = cfg["t_end"], cfg["average"]
+    dt_visc = 0.05 * h * h / flow.nu
+    steps = int(math.ceil(t_end / min(0.3 * h / (1.5 * _sphere.U), dt_visc)))
+    dt = t_end / steps
+    t_start = t_end - average
+    q = 0.5 * _sphere.RHO * _sphere.U ** 2 * _sphere._area()
+    surf = sphere_surface(np.zeros(3), 0.5 * _sphere.D + OFFSET_CELLS * h, h)
+    sample_at = {int(round((t_start + (k + 1) * average / cfg["samples"]) / dt))
+                 for k in range(cfg["samples"])}
+    traction, its = [], 0
+    t0 = time.perf_counter()
+    for n in range(1, steps + 1):
+        flow.step(dt)
+        its += flow.last_iterations
+        if n in sample_at:
+            body.patch.gather()
+            traction.append(surface_force(body.view(flow), surf)["force"][0] / q)
+        if log_every and n % log_every == 0:
+            print(f"t={flow.time:.3f} step={n}/{steps} cd={body.force[0] / q:.4f} "
+                  f"its={flow.last_iterations} wall={time.perf_counter() - t0:.0f}s",
+                  flush=True)
+    wall = time.perf_counter() - t0
+    max_div_step = flow.max_divergence() * h / _sphere.U
+    flow.velocity_scale = None
+    flow.tolerance = 1e-6 if dtype == ti.f32 else 1e-12
+    flow.project(None)
+    return {"cd": _sphere.window_cd(body, t_start, t_end),
+            "cd_stress": float(np.mean(traction)), "steps": steps, "wall_s": wall,
+            "max_div": flow.max_divergence() * h / _sphere.U, "max_div_step": max_div_step,
+            "active_cells": int(sum(hier.active_cells_per_level())),
+            "cells_per_level": hier.active_cells_per_level(), "iterations_per_step":
+            its / steps, "slip": float(body.slip), "points": len(pos)}
+
+
+def run(preset: str = "quick") -> dict:
+    """Validation case `amr-sphere` (docs/interfaces.md contract)."""
+    import tifish
+    from tifish.run import runtime
+    from tifish.validate import _sphere
+
+    if preset not in PRESETS:
+        raise ValueError(f"amr-sphere: preset must be one of {sorted(PRESETS)}")
+    if runtime.current() is None:
+        tifish.init()
+    cfg = PRESETS[preset]
+    amr = refined_sphere(cfg)
+    m = {"cd_amr": amr["cd"], "cd_stress": amr["cd_stress"],
+         "cd_stress_rel": abs(amr["cd_stress"] - amr["cd"]) / amr["cd"],
+         "max_div": amr["max_div"], "max_div_step": amr["max_div_step"],
+         "active_cells": amr["active_cells"], "cells_per_level": amr["cells_per_level"],
+         "iterations_per_step": amr["iterations_per_step"], "steps": amr["steps"],
+         "wall_amr_s": amr["wall_s"], "d_over_h": cfg["d_over_h"],
+         "precision": runtime.current()["precision"]}
+    reference = {"cd_reference": CD_REFERENCE, "source": "Johnson & Patel 1999"}
+    div_max = 1e-6 if m["precision"] == "f64" else 1e-4
+    passed = m["cd_stress_rel"] <= 0.03 and m["max_div"] <= div_max
+    if cfg["uniform"]:
+        uni = _sphere.fixed_sphere(RE, cfg["d_over_h"], cfg["upstream"], cfg["downstream"],
+                                   cfg["lateral"], cfg["t_end"], cfg["average"])
+        m.update({"cd_uniform": uni["cd"],
+                  "cd_rel_diff": abs(amr["cd"] - uni["cd"]) / uni["cd"],
+                  "cell_ratio": uni["setup"]["cells"] / amr["active_cells"],
+                  "time_ratio": uni["setup"]["wall_s"] / amr["wall_s"],
+                  "wall_uniform_s": uni["setup"]["wall_s"], "steps_uniform":
+                  uni["setup"]["steps"]})
+        reference.update({"cd_rel_diff_max": cfg["tolerance"], "cell_ratio_min": 8,
+                          "time_ratio_min": 4, "max_div_max": div_max,
+                          "cd_stress_rel_max": 0.03})
+        passed = (passed and m["cd_rel_diff"] <= cfg["tolerance"] and m["cell_ratio"] >= 8
+                  and m["time_ratio"] >= 4)
+    else:
+        m["cd_rel_err"] = abs(amr["cd"] - CD_REFERENCE) / CD_REFERENCE
+        reference["cd_rel_err_max"] = cfg["tolerance"]
+        passed = passed and m["cd_rel_err"] <= cfg["tolerance"]
+    return {"metrics": m, "reference": reference, "passed": bool(passed)}
