@@ -152,12 +152,35 @@ def own_mask(level: LevelLayout, axis: int) -> np.ndarray:
     return own
 
 
+def stencil_ghosts(level: LevelLayout, axis: int) -> np.ndarray:
+    """Bool over one block's face slots (face_dims order): ghosts straight across one block
+    side (outside the own range along exactly one axis)."""
+    g, B = level.ghost, level.block
+    loc = np.stack(np.meshgrid(*[np.arange(d) for d in face_dims(level, axis)],
+                               indexing="ij"), -1).reshape(-1, 3)
+    hi = np.where(np.arange(3) == axis, g + B, g + B - 1)
+    dist = np.maximum(g - loc, 0) + np.maximum(loc - hi, 0)
+    return np.count_nonzero(dist, axis=1) == 1
+
+
+def parent_reads(table: GhostTable) -> np.ndarray:
+    """The parent's flat slots a level's ghost table reads."""
+    return np.unique(table.src[table.from_parent != 0])
+
+
 def build_face_ghost_table(level: LevelLayout, parent: LevelLayout | None, ratio: int,
-                           axis: int, sides=None) -> GhostTable:
+                           axis: int, sides=None, also: np.ndarray | None = None
+                           ) -> GhostTable:
     """Copy rows for ghost faces and non-canonical own faces, interpolation rows for
     coarse-fine ghost faces (see the module docstring), image rows (`side_images`) for
     ghost faces beyond a non-periodic side; ``sides``: the six side kinds (needed when the
-    box is not periodic)."""
+    box is not periodic).
+
+    ``also``: None fills every ghost slot. An array of flat slots fills only the ghosts the
+    flow kernels read (`stencil_ghosts`: straight across one block side, up to g layers)
+    and these (the slots a finer level's coarse-fine rows read, `parent_reads`); the
+    momentum stencil of a MAC face (QUICK along each axis, the advecting velocities of
+    the other components one face across) reads no edge or corner ghost."""
     if not all(level.periodic):
         if sides is None:
             raise ValueError("a box with non-periodic sides needs their kinds")
@@ -176,8 +199,15 @@ def build_face_ghost_table(level: LevelLayout, parent: LevelLayout | None, ratio
     loc = np.tile(off, (nb, 1))
     F = level.blocks[slot] * B + loc - g
     dst = face_flat(level, slot, loc, axis)
+    if also is not None:
+        need = np.tile(stencil_ghosts(level, axis)[pick] | upper[pick], nb)
+        need |= np.isin(dst, also)
+        slot, loc, F, dst = slot[need], loc[need], F[need], dst[need]
+        upper_rows = np.tile(upper[pick], nb)[need]
+    else:
+        upper_rows = np.tile(upper[pick], nb)
     src = canonical_face(level, F, axis)
-    is_upper = np.tile(upper[pick], nb)
+    is_upper = upper_rows
     # an upper own face is its own canonical copy when no block lies above it
     keep = ~(is_upper & ((src < 0) | (src == dst)))
     dst, src, F, slot, is_upper = dst[keep], src[keep], F[keep], slot[keep], is_upper[keep]

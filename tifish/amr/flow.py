@@ -30,7 +30,7 @@ import taichi as ti
 
 from tifish.amr import device
 from tifish.amr.face_ghosts import (build_face_ghost_table, face_dims, face_flat, face_size,
-                                    face_strides, face_restriction_table)
+                                    face_strides, face_restriction_table, parent_reads)
 from tifish.amr.hierarchy import Hierarchy
 from tifish.amr.poisson import CompositePoisson
 from tifish.amr.sides import SideFaces
@@ -82,11 +82,14 @@ class AMRFlow:
         self.poisson = CompositePoisson(hierarchy, dtype)
         self.levels = [LevelFlow(lay, dtype) for lay in hierarchy.levels]
         r = hierarchy.refine_ratio
-        for l, lf in enumerate(self.levels):
+        reads = [np.zeros(0, dtype=np.int64)] * 3
+        for l in range(len(self.levels) - 1, -1, -1):     # finest first: what it reads
+            lf = self.levels[l]
             parent = hierarchy.levels[l - 1] if l else None
             for c in range(3):
-                lf.ghosts[c] = device.DeviceGhosts(
-                    build_face_ghost_table(lf.layout, parent, r, c, sides), dtype)
+                table = build_face_ghost_table(lf.layout, parent, r, c, sides, also=reads[c])
+                lf.ghosts[c] = device.DeviceGhosts(table, dtype)
+                reads[c] = parent_reads(table)
                 if l:
                     pf, cf = face_restriction_table(lf.layout, parent, r, c)
                     lf.restrict[c] = (device.index_array(pf), device.index_array(cf))

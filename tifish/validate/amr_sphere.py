@@ -10,8 +10,8 @@ centre), the finest one holds every Lagrangian point's support (`tifish.amr.patc
 acts on the finest level; the coarse levels see it through the composite projection.
 
 Metrics: ``cd_amr``, ``cd_uniform``, ``cd_rel_diff``; ``cell_ratio`` (uniform cells over the
-composite grid's active cells); ``time_ratio`` (uniform wall time over refined, same run,
-same steps, same pressure tolerance); ``max_div`` (max |∇·u| h_f / U over the composite grid
+composite grid's active cells); ``time_ratio`` (uniform wall time per step over refined, same
+run, same steps, same pressure tolerance); ``max_div`` (max |∇·u| h_f / U over the composite grid
 after a projection to the precision's floor at the end; ``max_div_step``: what the run's own
 steps, at their tolerance, leave); ``cd_stress`` (the traction on a sphere 1.33 h_f outside
 the body, sampled on the finest level over the averaging window, as `sphere-re100-stress`
@@ -38,8 +38,8 @@ PRESETS = {
               "uniform": True, "tolerance": 0.02},
     "full": {"d_over_h": 12, "levels": 2, "upstream": 6.0, "downstream": 10.0,
              "lateral": 12.0, "t_end": 20.0, "average": 3.0, "samples": 6,
-             "boxes": [((-2.5, -2.5, -2.5), (7.0, 2.5, 2.5)),
-                       ((-1.0, -1.0, -1.0), (3.0, 1.0, 1.0))],
+             "boxes": [((-2.0, -2.0, -2.0), (6.0, 2.0, 2.0)),
+                       ((-1.0, -1.0, -1.0), (2.5, 1.0, 1.0))],
              "uniform": True, "tolerance": 0.01},
     "fine": {"d_over_h": 24, "levels": 3, "upstream": 6.0, "downstream": 10.0,
              "lateral": 16.0, "t_end": 20.0, "average": 3.0, "samples": 6,
@@ -59,8 +59,22 @@ def _level0(cfg):
     return cells, h0, origin
 
 
-def refined_sphere(cfg: dict, log_every: int = 0) -> dict:
-    """The sphere on the hierarchy of ``cfg`` (a `PRESETS` entry); C_d, stress, counts."""
+def steps_of(cfg: dict) -> int:
+    """Steps of the run as `tifish.validate._sphere._run` takes them at the finest spacing:
+    dt = min(0.3 h / (1.5 U), its CFL step, the viscous limit), where the CFL step of its
+    start sees 2U (its impulsive start adds U to the inflow faces the solver has already
+    set to U, for the first step only)."""
+    from tifish.validate import _sphere
+
+    h = 1.0 / cfg["d_over_h"]
+    nu = _sphere.U * _sphere.D / RE
+    dt = min(0.3 * h / (1.5 * _sphere.U), 0.3 * h / (2.0 * _sphere.U), 0.05 * h * h / nu)
+    return int(math.ceil(cfg["t_end"] / dt))
+
+
+def refined_sphere(cfg: dict, steps: int | None = None, log_every: int = 0) -> dict:
+    """The sphere on the hierarchy of ``cfg`` (a `PRESETS` entry) in ``steps`` equal steps
+    (default: the uniform set-up's rule, `steps_of`); C_d, stress, counts."""
     import taichi as ti
 
     from tifish.amr.flow import AMRFlow
@@ -89,8 +103,7 @@ def refined_sphere(cfg: dict, log_every: int = 0) -> dict:
     flow.forcings.append(body)
     flow.set_velocity(lambda X, c, _h: np.full(len(X), _sphere.U if c == 0 else 0.0))
     t_end, average = cfg["t_end"], cfg["average"]
-    dt_visc = 0.05 * h * h / flow.nu
-    steps = int(math.ceil(t_end / min(0.3 * h / (1.5 * _sphere.U), dt_visc)))
+    steps = steps or steps_of(cfg)
     dt = t_end / steps
     t_start = t_end - average
     q = 0.5 * _sphere.RHO * _sphere.U ** 2 * _sphere._area()
@@ -133,7 +146,11 @@ def run(preset: str = "quick") -> dict:
     if runtime.current() is None:
         tifish.init()
     cfg = PRESETS[preset]
-    amr = refined_sphere(cfg)
+    amr = refined_sphere(cfg)        # first: a set-up error shows before the long run
+    uni = None
+    if cfg["uniform"]:
+        uni = _sphere.fixed_sphere(RE, cfg["d_over_h"], cfg["upstream"], cfg["downstream"],
+                                   cfg["lateral"], cfg["t_end"], cfg["average"])
     m = {"cd_amr": amr["cd"], "cd_stress": amr["cd_stress"],
          "cd_stress_rel": abs(amr["cd_stress"] - amr["cd"]) / amr["cd"],
          "max_div": amr["max_div"], "max_div_step": amr["max_div_step"],
@@ -144,13 +161,12 @@ def run(preset: str = "quick") -> dict:
     reference = {"cd_reference": CD_REFERENCE, "source": "Johnson & Patel 1999"}
     div_max = 1e-6 if m["precision"] == "f64" else 1e-4
     passed = m["cd_stress_rel"] <= 0.03 and m["max_div"] <= div_max
-    if cfg["uniform"]:
-        uni = _sphere.fixed_sphere(RE, cfg["d_over_h"], cfg["upstream"], cfg["downstream"],
-                                   cfg["lateral"], cfg["t_end"], cfg["average"])
+    if uni is not None:
         m.update({"cd_uniform": uni["cd"],
                   "cd_rel_diff": abs(amr["cd"] - uni["cd"]) / uni["cd"],
                   "cell_ratio": uni["setup"]["cells"] / amr["active_cells"],
-                  "time_ratio": uni["setup"]["wall_s"] / amr["wall_s"],
+                  "time_ratio": (uni["setup"]["wall_s"] / uni["setup"]["steps"])
+                  / (amr["wall_s"] / amr["steps"]),
                   "wall_uniform_s": uni["setup"]["wall_s"], "steps_uniform":
                   uni["setup"]["steps"]})
         reference.update({"cd_rel_diff_max": cfg["tolerance"], "cell_ratio_min": 8,
