@@ -29,7 +29,7 @@ import taichi as ti
 
 from tifish.amr import device
 from tifish.amr.ghosts import build_ghost_table
-from tifish.amr.hierarchy import Hierarchy
+from tifish.amr.hierarchy import Hierarchy, level0_block
 from tifish.amr.layout import LevelLayout
 from tifish.amr.transfer import prolongation_table, reflux_table, restriction_table
 from tifish.kernels import amr as K
@@ -249,7 +249,8 @@ class CompositePoisson:
         out, lay = [], lay0
         while all(c % 4 == 0 for c in lay.cells) and min(lay.cells) >= 4:
             cells = tuple(c // 2 for c in lay.cells)
-            B = lay.block // 2 if lay.block >= 4 else 2
+            # the largest even block that divides the coarser sides (they are even)
+            B = level0_block(cells, max(lay.block // 2, 2))
             nb = np.asarray(cells) // B
             blocks = np.stack(np.meshgrid(*[np.arange(k) for k in nb], indexing="ij"),
                               -1).reshape(-1, 3)
