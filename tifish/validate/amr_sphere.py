@@ -36,8 +36,11 @@ PRESETS = {
               "t_end": 8.0, "average": 2.0, "samples": 4,
               "boxes": [((-1.25, -1.25, -1.25), (3.5, 1.25, 1.25))],
               "uniform": True, "tolerance": 0.02},
+    # the box and boundaries of sphere-re100's full preset, run to 12 D/U (sphere-re100's
+    # own runs: C_d changes by -0.1 % from 15 to 30 D/U, so 12 is within ~0.2 % of steady;
+    # both grids are compared over the same window)
     "full": {"d_over_h": 12, "levels": 2, "upstream": 6.0, "downstream": 10.0,
-             "lateral": 12.0, "t_end": 20.0, "average": 3.0, "samples": 6,
+             "lateral": 12.0, "t_end": 12.0, "average": 2.0, "samples": 6,
              "boxes": [((-2.0, -2.0, -2.0), (6.0, 2.0, 2.0)),
                        ((-1.0, -1.0, -1.0), (2.5, 1.0, 1.0))],
              "uniform": True, "tolerance": 0.01},
@@ -139,7 +142,6 @@ def run(preset: str = "quick") -> dict:
     """Validation case `amr-sphere` (docs/interfaces.md contract)."""
     import tifish
     from tifish.run import runtime
-    from tifish.validate import _sphere
 
     if preset not in PRESETS:
         raise ValueError(f"amr-sphere: preset must be one of {sorted(PRESETS)}")
@@ -147,10 +149,25 @@ def run(preset: str = "quick") -> dict:
         tifish.init()
     cfg = PRESETS[preset]
     amr = refined_sphere(cfg)        # first: a set-up error shows before the long run
-    uni = None
-    if cfg["uniform"]:
-        uni = _sphere.fixed_sphere(RE, cfg["d_over_h"], cfg["upstream"], cfg["downstream"],
-                                   cfg["lateral"], cfg["t_end"], cfg["average"])
+    uni = uniform_sphere(cfg) if cfg["uniform"] else None
+    return evaluate(cfg, amr, uni)
+
+
+def uniform_sphere(cfg: dict, log_every: int = 0) -> dict:
+    """The uniform run at the finest spacing (`tifish.validate._sphere.fixed_sphere`)."""
+    from tifish.validate import _sphere
+
+    out = _sphere.fixed_sphere(RE, cfg["d_over_h"], cfg["upstream"], cfg["downstream"],
+                               cfg["lateral"], cfg["t_end"], cfg["average"],
+                               log_every=log_every)
+    return {"cd": out["cd"], "cells": out["setup"]["cells"], "wall_s": out["setup"]["wall_s"],
+            "steps": out["setup"]["steps"]}
+
+
+def evaluate(cfg: dict, amr: dict, uni: dict | None) -> dict:
+    """The case's metrics and verdict from the refined run and the uniform one (or None)."""
+    from tifish.run import runtime
+
     m = {"cd_amr": amr["cd"], "cd_stress": amr["cd_stress"],
          "cd_stress_rel": abs(amr["cd_stress"] - amr["cd"]) / amr["cd"],
          "max_div": amr["max_div"], "max_div_step": amr["max_div_step"],
@@ -164,11 +181,9 @@ def run(preset: str = "quick") -> dict:
     if uni is not None:
         m.update({"cd_uniform": uni["cd"],
                   "cd_rel_diff": abs(amr["cd"] - uni["cd"]) / uni["cd"],
-                  "cell_ratio": uni["setup"]["cells"] / amr["active_cells"],
-                  "time_ratio": (uni["setup"]["wall_s"] / uni["setup"]["steps"])
-                  / (amr["wall_s"] / amr["steps"]),
-                  "wall_uniform_s": uni["setup"]["wall_s"], "steps_uniform":
-                  uni["setup"]["steps"]})
+                  "cell_ratio": uni["cells"] / amr["active_cells"],
+                  "time_ratio": (uni["wall_s"] / uni["steps"]) / (amr["wall_s"] / amr["steps"]),
+                  "wall_uniform_s": uni["wall_s"], "steps_uniform": uni["steps"]})
         reference.update({"cd_rel_diff_max": cfg["tolerance"], "cell_ratio_min": 8,
                           "time_ratio_min": 4, "max_div_max": div_max,
                           "cd_stress_rel_max": 0.03})
