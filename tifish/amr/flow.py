@@ -35,6 +35,7 @@ from tifish.amr.hierarchy import Hierarchy
 from tifish.amr.poisson import CompositePoisson
 from tifish.amr.sides import SideFaces
 from tifish.flow.boundary import INFLOW, Boundary
+from tifish.flow.cfl import stable_dt
 from tifish.flow.solver import FlowSolver
 from tifish.kernels import amr as K
 from tifish.kernels import amr_flow as KF
@@ -231,6 +232,20 @@ class AMRFlow:
                              lay.ghost)
             out = max(out, float(np.max(part.to_numpy()[:lay.n_blocks])))
         return out
+
+    def max_speed_sum(self) -> float:
+        """max over every level's cells of Σ_a max(|u_a| on the cell's two a-faces), m/s."""
+        out = 0.0
+        for l, (lf, lay) in enumerate(zip(self.levels, self.hier.levels)):
+            part = self.poisson._partial[l]
+            KF.block_speed_sum(*lf.u, part, lf.lay, lay.n_blocks, lay.block, lay.ghost)
+            out = max(out, float(np.max(part.to_numpy()[:lay.n_blocks])))
+        return out
+
+    def cfl_dt(self, cfl: float = 0.3) -> float:
+        """Largest stable step (s) at Courant number ``cfl`` on the finest cells
+        (`tifish.flow.cfl.stable_dt`)."""
+        return stable_dt(self.max_speed_sum(), self.hier.finest.h, self.nu, cfl)
 
     # --- NumPy access ------------------------------------------------------------------
     def own_faces(self, l: int, c: int) -> tuple[np.ndarray, np.ndarray]:

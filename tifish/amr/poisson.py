@@ -28,11 +28,17 @@ import numpy as np
 import taichi as ti
 
 from tifish.amr import device
+from tifish.amr.bottom import DirectBottom
 from tifish.amr.ghosts import build_ghost_table
 from tifish.amr.hierarchy import Hierarchy, level0_block
 from tifish.amr.layout import LevelLayout
 from tifish.amr.transfer import prolongation_table, reflux_table, restriction_table
 from tifish.kernels import amr as K
+
+
+#: Above this many cell updates per bottom solve (sweeps × cells) the coarsest level is
+#: factorised instead (about 10⁶: a 6×4×4 bottom takes 15 000, a 24×18×18 one 18 million).
+BOTTOM_SWEEP_CELLS = 1_000_000
 
 
 class _MGLevel:
@@ -87,6 +93,11 @@ class CompositePoisson:
             self._build_tables(m)
         self._build_composite(amr_mg)
         self.bottom_sweeps = 4 * max(self.mg[-1].layout.cells) ** 2 + 8
+        # a large coarsest level is solved directly (`tifish.amr.bottom`): Gauss-Seidel would
+        # cost bottom_sweeps passes over it
+        bottom = self.mg[-1].layout
+        self.direct_bottom = (DirectBottom(bottom) if self.bottom_sweeps * bottom.n_cells
+                              > BOTTOM_SWEEP_CELLS else None)
         self._partial = [ti.ndarray(ti.f64, shape=(max(x.n_blocks, 1),)) for x in lv]
         self.last_iterations = 0
         self.last_vcycles = 0
@@ -261,6 +272,9 @@ class CompositePoisson:
     def _bottom(self, m: _MGLevel) -> None:
         """The coarsest uniform level: Gauss-Seidel sweeps in one launch (a few cells; the
         problem is singular and compatible, so the sweeps converge to a solution)."""
+        if self.direct_bottom is not None:
+            self.direct_bottom.solve(m.e, m.rhs)
+            return
         t = m.ghosts_face
         nb, B, n, g = m.args()
         K.bottom_solve(m.e, m.rhs, t.rows, t.ptr, t.src, t.weight, self.bottom_sweeps,

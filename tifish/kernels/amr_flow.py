@@ -173,3 +173,21 @@ def side_shift(f: nd, faces: nd, outward: nd, kinds: nd, store: nd, delta: float
         if kinds[r] == OUTFLOW:
             f[faces[r]] += outward[r] * delta
             store[r] = f[faces[r]]
+
+
+@ti.kernel
+def block_speed_sum(u0: nd, u1: nd, u2: nd, partial: nd, lay: nd, nb: ti.i32, B: ti.i32,
+                    g: ti.i32):
+    """partial[s] = max over block s's interior cells of Σ_a max(|u_a| on the cell's two
+    a-faces) (m/s, the CFL speed of `tifish.kernels.reduce.max_speed_sum`)."""
+    for s in range(nb):
+        m = ti.cast(0.0, ti.f64)
+        for i0, j0, k0 in ti.ndrange(B, B, B):
+            i, j, k = i0 + g, j0 + g, k0 + g
+            v = (ti.max(ti.abs(u0[at(lay, 1, s, i, j, k)]), ti.abs(u0[at(lay, 1, s, i + 1, j, k)]))
+                 + ti.max(ti.abs(u1[at(lay, 2, s, i, j, k)]),
+                          ti.abs(u1[at(lay, 2, s, i, j + 1, k)]))
+                 + ti.max(ti.abs(u2[at(lay, 3, s, i, j, k)]),
+                          ti.abs(u2[at(lay, 3, s, i, j, k + 1)])))
+            m = ti.max(m, ti.cast(v, ti.f64))
+        partial[s] = m

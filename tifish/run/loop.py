@@ -42,9 +42,6 @@ class FlowRun:
 
     def __init__(self, kin, cfg: Preset):
         from tifish.body.cloud import BodyCloud, ib_inset
-        from tifish.flow.boundary import Boundary
-        from tifish.flow.grid import Grid
-        from tifish.flow.solver import FlowSolver
         from tifish.forces.traction import SkinStress
 
         self.kin = kin
@@ -54,17 +51,16 @@ class FlowRun:
         self.t_start = float(kin.seq.time[0])
         self.t_end = float(kin.seq.time[-1] if cfg.duration is None else self.t_start + cfg.duration)
         self.domain = self._domain(kin, h)
-        grid = Grid(self.domain.shape, h, tuple(self.domain.origin))
-        self.solver = FlowSolver(grid, cfg.density, cfg.viscosity, Boundary.closed_box(),
-                                 tolerance=cfg.pressure_tolerance)
+        self.solver = self._make_solver(h)
         spacing = cfg.point_spacing * h
         cloud = BodyCloud(kin, spacing, inset=ib_inset(spacing, h))
         s_fine = np.linspace(0.0, length, 2001)
         volume = float(np.trapezoid(kin.morphology.area(s_fine), s_fine))
         self.cloud = cloud
         self.body = self._make_body(cloud, volume)
-        self.solver.forcings = [self.body]
-        self.stress = SkinStress(self.solver, self.stress_kinematics(), offset=cfg.skin_offset * h)
+        self.solver.forcings = [self._forcing(self.body)]
+        self.stress = SkinStress(self._stress_source(), self.stress_kinematics(),
+                                 offset=cfg.skin_offset * h)
         n_out = int(np.floor((self.t_end - self.t_start) / cfg.output_interval + 1e-9)) + 1
         self.output_times = self.t_start + cfg.output_interval * np.arange(n_out)
         self.solver.time = self.t_start
@@ -79,6 +75,24 @@ class FlowRun:
     # --- hooks (a free-swimming run, tifish.run.free_loop, overrides these) -------------
     def _domain(self, kin, h: float):
         return motion_domain(kin, h, self.cfg.margin * kin.length, self.t_end)
+
+    def _make_solver(self, h: float):
+        """The flow solver on the domain (a closed box of no-slip walls), finest cell h (m)."""
+        from tifish.flow.boundary import Boundary
+        from tifish.flow.grid import Grid
+        from tifish.flow.solver import FlowSolver
+
+        grid = Grid(self.domain.shape, h, tuple(self.domain.origin))
+        return FlowSolver(grid, self.cfg.density, self.cfg.viscosity, Boundary.closed_box(),
+                          tolerance=self.cfg.pressure_tolerance)
+
+    def _forcing(self, body):
+        """What the solver's forcing hook runs for the body."""
+        return body
+
+    def _stress_source(self):
+        """Where the skin stress reads the flow (a solver or grids, `SkinStress`)."""
+        return self.solver
 
     def _make_body(self, cloud, volume: float):
         from tifish.flow.ib import ImmersedBody
@@ -149,9 +163,7 @@ class FlowRun:
         Nothing random is drawn during a run (the point cloud's offsets are fixed by the
         kinematics), so there is no generator state to keep.
         """
-        from tifish.run.snapshot import capture
-
-        arrays = capture({"solver": self.solver})
+        arrays = self._capture_solver()
         for key, values in self.frames.items():
             arrays[f"frames/{key}"] = np.asarray(values, float)
         prev = self.body._momentum_prev
@@ -169,7 +181,7 @@ class FlowRun:
         Raises `tifish.run.snapshot.SnapshotMismatch`, before changing anything, if the capture
         does not fit this run (taken of a run built another way).
         """
-        from tifish.run.snapshot import SnapshotMismatch, restore
+        from tifish.run.snapshot import SnapshotMismatch
 
         _check_run_entries(arrays, meta)
         n = int(meta["next_output"])
@@ -179,7 +191,7 @@ class FlowRun:
             if len(arrays[f"frames/{key}"]) != n:
                 raise SnapshotMismatch(f"snapshot holds {len(arrays[f'frames/{key}'])} frames of "
                                        f"{key}, not the {n} outputs it has passed")
-        restore({"solver": self.solver}, {k: v for k, v in arrays.items() if ":" in k})
+        self._restore_solver({k: v for k, v in arrays.items() if ":" in k})
         for key in FRAME_KEYS:
             self.frames[key] = [np.array(v) if np.ndim(v) else float(v)
                                 for v in arrays[f"frames/{key}"]]
@@ -193,6 +205,17 @@ class FlowRun:
         self.steps = int(meta["steps"])
         self.next_output = n
         self.wall_s = float(meta["wall_s"])
+
+    def _capture_solver(self) -> dict[str, np.ndarray]:
+        """The solver's entries of a capture (keys with a ``:``)."""
+        from tifish.run.snapshot import capture
+
+        return capture({"solver": self.solver})
+
+    def _restore_solver(self, arrays: dict[str, np.ndarray]) -> None:
+        from tifish.run.snapshot import restore
+
+        restore({"solver": self.solver}, arrays)
 
     # --- results -------------------------------------------------------------------------
     def results(self) -> dict[str, np.ndarray]:

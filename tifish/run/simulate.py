@@ -65,9 +65,11 @@ def prepare(sequence_path: str | os.PathLike, output_path: str | os.PathLike | N
 
     seq_path = os.fspath(sequence_path)
     cfg = load_preset(preset, config_path, **(overrides or {}))
-    if cfg.levels > 1:
-        raise InputError("--preset", "", f"preset {cfg.name!r} needs {cfg.levels} refined grid levels; "
-                         "the refined (multi-level) solver is not built yet. Use ci, coarse or medium.")
+    if cfg.refine_ratio not in (2, 4):
+        raise InputError("config", "[simulation].refine_ratio",
+                         f"must be 2 or 4, got {cfg.refine_ratio}")
+    if cfg.levels < 1:
+        raise InputError("config", "[simulation].levels", f"must be at least 1, got {cfg.levels}")
     seq = read_sequence(seq_path)
     if len(seq.time) < 6:
         raise InputError(seq_path, "/time", f"has {len(seq.time)} frames; the quintic kinematics "
@@ -113,6 +115,9 @@ def simulate(sequence_path: str | os.PathLike, output_path: str | os.PathLike | 
     seq, cfg, out = prepare(sequence_path, output_path, preset, config_path, overrides)
     if free and resume:
         raise InputError("--resume", "", "free-swimming runs write no checkpoints yet")
+    if free and cfg.levels > 1:
+        raise InputError("--free", "", f"free swimming on refined grids (preset {cfg.name!r}, "
+                         f"{cfg.levels} levels) is not built yet; use a one-level preset")
     swum = None
     if free:
         swum = Path(swum_path) if swum_path is not None else out.with_name(
@@ -141,6 +146,10 @@ def simulate(sequence_path: str | os.PathLike, output_path: str | os.PathLike | 
         from tifish.run.free_loop import FreeFlowRun
 
         run = FreeFlowRun(kin, cfg, six_dof=six_dof)
+    elif cfg.levels > 1:
+        from tifish.run.refined_loop import RefinedFlowRun
+
+        run = RefinedFlowRun(kin, cfg)
     else:
         run = FlowRun(kin, cfg)
     if saved is not None:

@@ -1,0 +1,137 @@
+"""`simulate` on a refined hierarchy that is fixed in time: the body's whole motion inside the
+finest level.
+
+`RefinedFlowRun` is `tifish.run.loop.FlowRun` with the flow on an `tifish.amr.flow.AMRFlow`:
+
+- level 0 (cells ``refine_ratio^(levels-1)`` times the finest) covers the preset's box (the
+  motion's bounding box plus ``margin`` body lengths, closed no-slip walls, as the uniform
+  run); each finer level covers the box that the body sweeps over the whole run, grown by
+  the immersed boundary's support, the skin offset and the stress stencil on the finest
+  level (`FINEST_PAD` cells) and by two cells of its own spacing for each coarser level
+  (proper nesting), rounded out to whole blocks (`motion_hierarchy`);
+- the immersed boundary and the skin stress act on the finest level through a
+  `tifish.amr.patch.FinestPatch` (every Lagrangian point's support is checked each step);
+- checkpoints hold the hierarchy's arrays (`tifish.amr.checkpoint`).
+
+The next step (adaptive regridding) makes the finest level follow the body instead of
+covering its whole path.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from tifish.amr.face_ghosts import touches_side
+from tifish.errors import InputError
+from tifish.run.domain import Domain, motion_domain
+from tifish.run.loop import FlowRun
+
+#: Finest cells between the swept body and the edge of the finest level: the immersed
+#: boundary's Roma support (1.5), the skin offset (1.33), the traction's interpolation
+#: stencil (2) and one cell of slack.
+FINEST_PAD = 6
+
+
+def swept_box(kin, t_start: float, t_end: float) -> tuple[np.ndarray, np.ndarray]:
+    """Bounding box (lo, hi) (m) of the body over [t_start, t_end]: the centreline's box
+    grown by half the largest width or height."""
+    times = np.linspace(t_start, t_end, max(2, int(np.ceil((t_end - t_start) / 2.5e-4)) + 1))
+    centre = kin.centreline_world(times).reshape(-1, 3)
+    half = 0.5 * max(float(np.max(kin.morphology.width)), float(np.max(kin.morphology.height)))
+    return centre.min(axis=0) - half, centre.max(axis=0) + half
+
+
+def motion_hierarchy(kin, cfg, t_start: float, t_end: float, block: int = 8):
+    """(Hierarchy, level-0 Domain) for the preset ``cfg`` (levels, refine_ratio, finest cell,
+    margin) over the body's motion from t_start to t_end (s)."""
+    from tifish.amr.hierarchy import Hierarchy
+
+    r, n_levels = int(cfg.refine_ratio), int(cfg.levels)
+    h_f = cfg.cell_size(kin.length)
+    h0 = h_f * r ** (n_levels - 1)
+    dom = motion_domain(kin, h0, cfg.margin * kin.length, t_end)
+    lo, hi = swept_box(kin, t_start, t_end)
+    boxes, h = [], h_f
+    lo, hi = lo - FINEST_PAD * h_f, hi + FINEST_PAD * h_f
+    for _ in range(n_levels - 1):                 # finest first
+        boxes.append((lo - dom.origin, hi - dom.origin))
+        # the finer level rounds out to whole blocks; the next coarser level holds that
+        # with two of its own cells around it
+        lo_b = np.floor((lo - dom.origin) / (block * h)) * block * h + dom.origin
+        hi_b = np.ceil((hi - dom.origin) / (block * h)) * block * h + dom.origin
+        h *= r
+        lo, hi = lo_b - 2 * h, hi_b + 2 * h
+    hier = Hierarchy.from_boxes(dom.shape, h0, boxes[::-1], refine_ratio=r, block=block,
+                                periodic=(False, False, False), origin=dom.origin)
+    if any(touches_side(lay) for lay in hier.levels[1:]):
+        raise InputError("config", "[simulation].margin",
+                         f"{cfg.margin} body lengths leave no room between the refined levels "
+                         "(whole blocks of 8 cells around the swept body) and the box walls; "
+                         "increase it")
+    return hier, Domain(origin=dom.origin, shape=dom.shape, h=h0)
+
+
+class RefinedFlowRun(FlowRun):
+    """`FlowRun` on a fixed refined hierarchy (module docstring); ``hier`` the hierarchy,
+    ``patch`` the finest level's box, ``solver`` an `AMRFlow`, ``body`` the ImmersedBody
+    (``forcing`` the hook that puts it on the finest level)."""
+
+    def _domain(self, kin, h: float):
+        self.hier, dom = motion_hierarchy(kin, self.cfg, self.t_start, self.t_end)
+        return dom
+
+    def _make_solver(self, h: float):
+        from tifish.amr.flow import AMRFlow
+        from tifish.amr.patch import FinestPatch
+        from tifish.flow.boundary import Boundary
+        from tifish.flow.grid import real_type
+
+        t = np.linspace(self.t_start, self.t_end, 200)
+        speed = float(np.max(np.linalg.norm(self.kin.centreline_world(t, 1), axis=-1)))
+        # the uniform run's criterion rms(h ∇·u) ≤ tol · rms|u| with the body's speed as the
+        # velocity scale (most of the box is at rest)
+        flow = AMRFlow(self.hier, real_type(), self.cfg.density, self.cfg.viscosity,
+                       tolerance=self.cfg.pressure_tolerance, velocity_scale=max(speed, 1e-6),
+                       boundary=Boundary.closed_box())
+        self.patch = FinestPatch(flow)
+        return flow
+
+    def _forcing(self, body):
+        from tifish.amr.patch import FinestLevelBody
+
+        self.forcing = FinestLevelBody(body, self.patch)
+        return self.forcing
+
+    def _stress_source(self):
+        return self.forcing.view(self.solver)
+
+    # --- the flow's hooks --------------------------------------------------------------
+    def _sample(self, t: float) -> None:
+        self.patch.gather()
+        super()._sample(t)
+
+    def _capture_solver(self) -> dict[str, np.ndarray]:
+        from tifish.amr import checkpoint
+
+        return checkpoint.capture(self.solver)
+
+    def _restore_solver(self, arrays: dict[str, np.ndarray]) -> None:
+        from tifish.amr import checkpoint
+
+        checkpoint.restore(self.solver, arrays)
+
+    def _fluid_datasets(self, n: int) -> dict[str, np.ndarray]:
+        data = super()._fluid_datasets(n)
+        active = self.hier.active_cells_per_level()
+        data["grid/cells"] = np.tile(np.asarray(active, dtype=np.int64), (n, 1))
+        return data
+
+    def midplane_vorticity(self, t: float) -> np.ndarray:
+        """|ω| (1/s) on the finest level's box, horizontal plane through the centre of mass."""
+        self.patch.gather()
+        g = self.patch.grid
+        u, v, _ = g.velocity_numpy()
+        k = int(np.clip(round((self.kin.com_position(t)[2] - g.origin[2]) / g.h - 0.5), 1,
+                        g.shape[2] - 2))
+        uc = 0.5 * (u[1:, :, k] + u[:-1, :, k])
+        vc = 0.5 * (v[:, 1:, k] + v[:, :-1, k])
+        return np.abs(np.gradient(vc, g.h, axis=0) - np.gradient(uc, g.h, axis=1)).T
