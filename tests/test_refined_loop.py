@@ -1,0 +1,59 @@
+"""`simulate` on a fixed refined hierarchy (`tifish.run.refined_loop`) against the uniform
+run at the finest spacing (a second method)."""
+import numpy as np
+import pytest
+
+import tifish
+
+pytest.importorskip("taichi")
+
+
+def _runs(**extra):
+    from tifish.body.kinematics import BodyKinematics
+    from tifish.run.config import load_preset
+    from tifish.run.loop import FlowRun
+    from tifish.run.refined_loop import RefinedFlowRun
+    from tifish.synth.steady import steady_swimmer
+
+    tifish.init(arch="cpu", precision="f64", quiet=True)
+    kin = BodyKinematics(steady_swimmer(cycles=0.5, stations=41))
+    common = dict(cells_per_length=20.0, margin=1.0, duration=0.001, **extra)
+    refined = RefinedFlowRun(kin, load_preset("ci", None, levels=2, refine_ratio=2, **common))
+    uniform = FlowRun(kin, load_preset("ci", None, **common))
+    return refined, uniform
+
+
+def test_the_body_on_the_finest_level_gives_the_uniform_runs_loads():
+    """Level 0 at ℓ/10, level 1 at ℓ/20 around the swept body, against ℓ/20 everywhere: the
+    same immersed-boundary forces and bending moments (measured: 3e-5 of the peak |M| over
+    4 ms of the demo), on a quarter of the cells."""
+    refined, uniform = _runs()
+    while not refined.finished:
+        refined.advance_to_next_output()
+        uniform.advance_to_next_output()
+    assert refined.steps == uniform.steps
+    a, b = refined.results(), uniform.results()
+    for key in ("beam/M", "fluid/ib_total_force", "fluid/skin_total_force"):
+        scale = np.abs(b[key]).max()
+        assert np.abs(a[key] - b[key]).max() < 1e-3 * scale, key
+    cells = a["grid/cells"][0]
+    assert len(cells) == 2 and cells.sum() * 4 < b["grid/cells"][0, 0]
+
+
+def test_a_refined_level_that_reaches_the_walls_is_refused():
+    from tifish.errors import InputError
+
+    with pytest.raises(InputError, match="margin"):
+        _runs_small_margin()
+
+
+def _runs_small_margin():
+    from tifish.body.kinematics import BodyKinematics
+    from tifish.run.config import load_preset
+    from tifish.run.refined_loop import RefinedFlowRun
+    from tifish.synth.steady import steady_swimmer
+
+    tifish.init(arch="cpu", precision="f64", quiet=True)
+    kin = BodyKinematics(steady_swimmer(cycles=0.5, stations=41))
+    return RefinedFlowRun(kin, load_preset("ci", None, levels=2, refine_ratio=2,
+                                           cells_per_length=20.0, margin=0.2, duration=0.001))
