@@ -4,8 +4,8 @@ The chain of uniform levels below level 0 halves while every side is a multiple 
 block layout needs even blocks), so a level 0 of 48 × 36 × 36 cells stops at 24 × 18 × 18.
 Gauss-Seidel there needs ~n² sweeps (error modes decay like 1 - c/n²): 2 300 sweeps over
 7 776 cells, more than the rest of the V-cycle. Instead the level's operator (the same
-ghost rows: wall mirrors, periodic copies) is factorised once on the host, bordered by the
-constraint Σx = 0 (the problem is singular: Neumann or periodic on every side), and each
+ghost rows: wall mirrors, periodic copies) is factorised once on the host, one unknown pinned
+(the problem is singular: Neumann or periodic on every side), and each
 V-cycle solves it exactly: one copy of the level down and back (a few thousand values).
 """
 from __future__ import annotations
@@ -51,10 +51,13 @@ class DirectBottom:
                 vals.append(t.weight[entries])
         A = sp.coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
                           shape=(n_unknowns, n_unknowns)).tocsr()
-        one = np.ones((n_unknowns, 1))
-        bordered = sp.bmat([[A, sp.csr_matrix(one)], [sp.csr_matrix(one.T), None]],
-                           format="csc")
-        self.lu = splu(bordered)
+        # pin the first unknown (its row becomes x₀ = 0): the singular, compatible problem
+        # then has one solution; the mean is removed after the solve. (Bordering with the
+        # constraint Σx = 0 adds a dense row and column, and the LU fills in: 5× slower.)
+        A = A.tolil()
+        A[0, :] = 0.0
+        A[0, 0] = 1.0
+        self.lu = splu(A.tocsc())
         self.flat = flat
         self.h2 = layout.h ** 2
         self.n = n_unknowns
@@ -62,9 +65,10 @@ class DirectBottom:
     def solve(self, x, rhs) -> None:
         """x (a level array, ndarray) ← the zero-mean solution for ``rhs`` (interior cells;
         x's ghosts are left as they were)."""
-        b = np.zeros(self.n + 1)
-        b[:self.n] = self.h2 * rhs.to_numpy()[self.flat]
+        b = self.h2 * rhs.to_numpy()[self.flat].astype(np.float64)
+        b -= b.mean()
+        b[0] = 0.0
         sol = self.lu.solve(b)
         full = x.to_numpy()
-        full[self.flat] = sol[:self.n].astype(full.dtype)
+        full[self.flat] = (sol - sol.mean()).astype(full.dtype)
         x.from_numpy(full)
