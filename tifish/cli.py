@@ -197,11 +197,25 @@ def dynamics(sequence: str, forces: str, output: str, method: str) -> None:
     click.echo(f"wrote {output}")
 
 
+def _dry_run(sequence, preset, arch, precision, config_path) -> None:
+    from tifish.run.dry_run import dry_run
+
+    d = dry_run(sequence, preset, arch, config_path,
+                {"precision": precision} if precision else None)
+    for l, (n, h) in enumerate(zip(d["cells_per_level"], d["cell_size_per_level"])):
+        click.echo(f"level {l}: {n} active cells of {h * 1e6:.1f} µm")
+    click.echo(f"{d['active_cells']} cells, {d['memory_bytes'] / 2**20:.0f} MiB of flow arrays; "
+               f"dt {d['dt'] * 1e6:.3g} µs{' (fixed)' if d['fixed_dt'] else ' (at rest)'}, "
+               f"{d['steps']} steps; {d['step_s']:.3g} s per step on {d['arch']}: about "
+               f"{d['estimated_wall_s'] / 3600:.2f} h for the sequence")
+
+
 @main.command()
 @click.argument("sequence", type=click.Path())
 @click.option("-o", "--output", type=click.Path(), default=None,
               help="Output results.h5 (default: <sequence>.results.h5 beside the input).")
-@click.option("--preset", default="ci", show_default=True, help="ci | coarse | medium | paper.")
+@click.option("--preset", default="ci", show_default=True,
+              help="ci | coarse | medium | refined | paper.")
 @_device_options("auto")
 @click.option("--config", "config_path", type=click.Path(), default=None, help="TOML overriding preset fields.")
 @click.option("--resume", is_flag=True,
@@ -216,11 +230,17 @@ def dynamics(sequence: str, forces: str, output: str, method: str) -> None:
 @click.option("--swum", "swum_path", type=click.Path(), default=None,
               help="With --free: the swum seq.h5 (default: <results name>.free.h5).")
 @click.option("--six-dof", is_flag=True, help="With --free: all six degrees of freedom (default planar x, y, yaw).")
+@click.option("--dry-run", is_flag=True, help="Build the grids, time a few steps and estimate the run; "
+              "write nothing.")
 def simulate(sequence, output, preset, arch, precision, config_path, resume, quiet, rerun_mode,
-             rerun_target, show_points, free, swum_path, six_dof) -> None:
+             rerun_target, show_points, free, swum_path, six_dof, dry_run) -> None:
     """Kinematics to bending moments: flow, skin stress, beam, power -> results.h5."""
     from tifish.run.loop import FlowDiverged
     from tifish.run.simulate import simulate as run
+
+    if dry_run:
+        _dry_run(sequence, preset, arch, precision, config_path)
+        return
 
     rerun = None if rerun_mode is None else (rerun_mode, rerun_target)
     if rerun_mode == "save" and not rerun_target:

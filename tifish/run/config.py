@@ -5,10 +5,14 @@
 | ci     | 1              | ℓ/20 (190 µm)   | 0.5 ℓ  | CFL 0.4, ≤ 50 µs   | 0.5 ms  |
 | coarse | 1              | ℓ/40 (95 µm)    | 1 ℓ    | CFL 0.4, ≤ 20 µs   | 0.25 ms |
 | medium | 1              | ℓ/80 (48 µm)    | 1 ℓ    | CFL 0.4, ≤ 10 µs   | 0.25 ms |
+| refined| 3 × 4          | ℓ/128 (30 µm)   | 2 ℓ    | CFL 0.4, ≤ 50 µs   | 0.25 ms |
 | paper  | 4 × 4          | 15.1 µm         | 2 ℓ    | fixed 0.5 µs       | 0.25 ms |
 
-(ℓ = 3.8 mm for the cell sizes in brackets.) `paper` needs the refined multi-level solver
-and is refused until it exists. A TOML file overrides any field: ``[simulation]`` keys with the
+(ℓ = 3.8 mm for the cell sizes in brackets.) Presets with levels > 1 run on a refined
+hierarchy (`tifish.run.refined_loop`) that is fixed in time: each finer level covers the box
+the body sweeps over the whole run (adaptive regridding, which would follow the body and
+its vorticity with the `vorticity_thresholds`, is not built yet, so the thresholds are
+recorded but unused). `paper` is a GPU job: `tifish simulate --dry-run` estimates it. A TOML file overrides any field: ``[simulation]`` keys with the
 field names below, e.g. ``finest_cell = 1e-4`` or ``output_interval = 5e-4``.
 """
 from __future__ import annotations
@@ -70,6 +74,8 @@ PRESETS: dict[str, Preset] = {
     "ci": Preset("ci"),
     "coarse": Preset("coarse", cells_per_length=40.0, margin=1.0, max_dt=2e-5, output_interval=2.5e-4),
     "medium": Preset("medium", cells_per_length=80.0, margin=1.0, max_dt=1e-5, output_interval=2.5e-4),
+    "refined": Preset("refined", levels=3, refine_ratio=4, cells_per_length=128.0, margin=2.0,
+                      output_interval=2.5e-4, vorticity_thresholds=(25.0, 250.0)),
     "paper": Preset("paper", levels=4, refine_ratio=4, finest_cell=15.1e-6, margin=2.0, dt=0.5e-6,
                     output_interval=2.5e-4, vorticity_thresholds=(1.0, 25.0, 250.0)),
 }

@@ -139,19 +139,8 @@ def simulate(sequence_path: str | os.PathLike, output_path: str | os.PathLike | 
     info = init(arch=arch, precision=cfg.precision, quiet=quiet)
 
     from tifish.body.kinematics import BodyKinematics
-    from tifish.run.loop import FlowRun
 
-    kin = BodyKinematics(seq)
-    if free:
-        from tifish.run.free_loop import FreeFlowRun
-
-        run = FreeFlowRun(kin, cfg, six_dof=six_dof)
-    elif cfg.levels > 1:
-        from tifish.run.refined_loop import RefinedFlowRun
-
-        run = RefinedFlowRun(kin, cfg)
-    else:
-        run = FlowRun(kin, cfg)
+    run = build_run(BodyKinematics(seq), cfg, free, six_dof)
     if saved is not None:
         _restore(run, ckpt, *saved, precision=info["precision"])
         if notice is not None:
@@ -225,6 +214,22 @@ def simulate(sequence_path: str | os.PathLike, output_path: str | os.PathLike | 
             "wall_s": float(run.wall_s), "cells": int(np.prod(run.domain.shape)),
             "arch": attrs["arch"], "key": key, "status": "ran" if saved is None else "resumed",
             **summary}
+
+
+def build_run(kin, cfg, free: bool = False, six_dof: bool = False):
+    """The time loop for the preset: free swimming, a refined hierarchy (levels > 1) or one
+    uniform grid (`tifish.run.loop.FlowRun` and its subclasses). Build after `tifish.init`."""
+    if free:
+        from tifish.run.free_loop import FreeFlowRun
+
+        return FreeFlowRun(kin, cfg, six_dof=six_dof)
+    if cfg.levels > 1:
+        from tifish.run.refined_loop import RefinedFlowRun
+
+        return RefinedFlowRun(kin, cfg)
+    from tifish.run.loop import FlowRun
+
+    return FlowRun(kin, cfg)
 
 
 def _load_for_resume(ckpt: Path, key: str) -> tuple[dict, dict]:
