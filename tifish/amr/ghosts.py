@@ -196,3 +196,23 @@ def build_ghost_table(level: LevelLayout, parent: LevelLayout | None, ratio: int
     ptr = np.concatenate([[0], np.cumsum(cnt)])
     return GhostTable(np.concatenate(rows), ptr, np.concatenate(srcs),
                       np.concatenate(pars).astype(np.int64), np.concatenate(ws))
+
+
+def split_by_colour(table: GhostTable, level: LevelLayout) -> tuple[GhostTable, GhostTable]:
+    """The rows of ghost cells with (i+j+k) even, and odd (global indices): a red-black
+    half sweep reads only the other colour's neighbours, so only those ghosts need
+    refreshing before it."""
+    n, g, B = level.n, level.ghost, level.block
+    slot, rest = np.divmod(table.rows, n ** 3)
+    loc = np.stack([rest // (n * n), (rest // n) % n, rest % n], -1)
+    G = level.blocks[slot] * B + loc - g
+    odd = (G.sum(1) % 2).astype(bool)
+    out = []
+    for keep in (~odd, odd):
+        idx = np.nonzero(keep)[0]
+        count = (table.ptr[1:] - table.ptr[:-1])[idx]
+        ent = (np.concatenate([np.arange(table.ptr[k], table.ptr[k + 1]) for k in idx])
+               if len(idx) else np.zeros(0, dtype=np.int64))
+        out.append(GhostTable(table.rows[idx], np.concatenate([[0], np.cumsum(count)]),
+                              table.src[ent], table.from_parent[ent], table.weight[ent]))
+    return out[0], out[1]

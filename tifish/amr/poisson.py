@@ -29,7 +29,7 @@ import taichi as ti
 
 from tifish.amr import device
 from tifish.amr.bottom import DirectBottom
-from tifish.amr.ghosts import build_ghost_table
+from tifish.amr.ghosts import build_ghost_table, split_by_colour
 from tifish.amr.hierarchy import Hierarchy, level0_block
 from tifish.amr.layout import LevelLayout
 from tifish.amr.transfer import prolongation_table, reflux_table, restriction_table
@@ -108,8 +108,10 @@ class CompositePoisson:
         gp = m.ghost_parent
         pl = gp.layout if gp else None
         rg = round(pl.h / m.layout.h) if gp else 1
-        m.ghosts_face = device.DeviceGhosts(build_ghost_table(m.layout, pl, rg, "face"),
-                                            self.dtype)
+        face = build_ghost_table(m.layout, pl, rg, "face")
+        m.ghosts_face = device.DeviceGhosts(face, self.dtype)
+        m.ghosts_colour = [device.DeviceGhosts(t, self.dtype)
+                           for t in split_by_colour(face, m.layout)]
         m.ghosts_all = device.DeviceGhosts(build_ghost_table(m.layout, pl, rg, "all"),
                                            self.dtype)
         if m.coarse is None:
@@ -223,7 +225,11 @@ class CompositePoisson:
         h2 = m.layout.h ** 2
         for _ in range(sweeps):
             for color in (0, 1):
-                self._fill(m, m.e, parent, "face", scale)
+                # a half sweep reads only the other colour's neighbours
+                t = m.ghosts_colour[1 - color]
+                if not t.empty:
+                    K.ghost_fill(m.e, parent, t.rows, t.ptr, t.src, t.from_parent, t.weight,
+                                 scale)
                 K.smooth(m.e, m.rhs, color, nb, B, n, g, h2)
 
     def vcycle(self, r: list, z: list) -> None:

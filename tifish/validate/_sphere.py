@@ -71,16 +71,10 @@ def window_cd(body, t_from: float, t_to: float, sign: float = 1.0) -> float:
     return float(sign * (force[m, 0] * dt).sum() / dt.sum() / (0.5 * RHO * U * U * _area()))
 
 
-def fixed_sphere(re: float, d_over_h: float, upstream: float, downstream: float,
-                 lateral: float, t_end: float, average: float, cfl: float = 0.3,
-                 iterations: int = 2, kernel: str = "roma3", shift: float = 0.0,
-                 log_every: int = 0) -> dict:
-    """Fixed sphere at the origin in a uniform stream: inflow at x = -upstream (D), convective
-    outflow at x = downstream, free-slip walls at ±lateral/2 in y and z. Runs to t_end (D/U)
-    from an impulsive start (uniform U everywhere) and returns the mean C_d over the last
-    ``average`` D/U, its history and the set-up figures. ``shift``: the sphere centre moved
-    along x by this fraction of a cell (the grid is otherwise aligned with a node at the
-    centre), to sample the sub-cell positions a towed sphere passes through."""
+def fixed_sphere_setup(re: float, d_over_h: float, upstream: float, downstream: float,
+                       lateral: float, iterations: int = 2, kernel: str = "roma3",
+                       shift: float = 0.0):
+    """(grid, solver, body, h) of `fixed_sphere` at t = 0, before any step."""
     from tifish.body.sphere import sphere_cloud
     from tifish.flow.boundary import Boundary
     from tifish.flow.ib import RETRACTION, ImmersedBody
@@ -93,6 +87,22 @@ def fixed_sphere(re: float, d_over_h: float, upstream: float, downstream: float,
     solver.forcings.append(body)
     u, v, w = grid.velocity_numpy()
     grid.set_velocity(u + U, v, w)
+    return grid, solver, body, h
+
+
+def fixed_sphere(re: float, d_over_h: float, upstream: float, downstream: float,
+                 lateral: float, t_end: float, average: float, cfl: float = 0.3,
+                 iterations: int = 2, kernel: str = "roma3", shift: float = 0.0,
+                 log_every: int = 0) -> dict:
+    """Fixed sphere at the origin in a uniform stream: inflow at x = -upstream (D), convective
+    outflow at x = downstream, free-slip walls at ±lateral/2 in y and z. Runs to t_end (D/U)
+    from an impulsive start (uniform U everywhere) and returns the mean C_d over the last
+    ``average`` D/U, its history and the set-up figures. ``shift``: the sphere centre moved
+    along x by this fraction of a cell (the grid is otherwise aligned with a node at the
+    centre), to sample the sub-cell positions a towed sphere passes through."""
+    grid, solver, body, h = fixed_sphere_setup(re, d_over_h, upstream, downstream, lateral,
+                                               iterations, kernel, shift)
+    pos = body._positions_np
     steps, wall = _run(solver, body, t_end, cfl, h, log_every)
     t, force, _ = body.force_history()
     return {

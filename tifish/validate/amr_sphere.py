@@ -10,8 +10,9 @@ centre), the finest one holds every Lagrangian point's support (`tifish.amr.patc
 acts on the finest level; the coarse levels see it through the composite projection.
 
 Metrics: ``cd_amr``, ``cd_uniform``, ``cd_rel_diff``; ``cell_ratio`` (uniform cells over the
-composite grid's active cells); ``time_ratio`` (uniform wall time per step over refined, same
-run, same steps, same pressure tolerance); ``max_div`` (max |∇·u| h_f / U over the composite grid
+composite grid's active cells); ``time_ratio`` (uniform wall time per step over refined, the two
+stepped alternately in one process with the same dt and pressure tolerance, so the shared
+machine's load falls on both alike); ``max_div`` (max |∇·u| h_f / U over the composite grid
 after a projection to the precision's floor at the end; ``max_div_step``: what the run's own
 steps, at their tolerance, leave); ``cd_stress`` (the traction on a sphere 1.33 h_f outside
 the body, sampled on the finest level over the averaging window, as `sphere-re100-stress`
@@ -75,9 +76,12 @@ def steps_of(cfg: dict) -> int:
     return int(math.ceil(cfg["t_end"] / dt))
 
 
-def refined_sphere(cfg: dict, steps: int | None = None, log_every: int = 0) -> dict:
+def refined_sphere(cfg: dict, steps: int | None = None, log_every: int = 0,
+                   beside=None) -> dict:
     """The sphere on the hierarchy of ``cfg`` (a `PRESETS` entry) in ``steps`` equal steps
-    (default: the uniform set-up's rule, `steps_of`); C_d, stress, counts."""
+    (default: the uniform set-up's rule, `steps_of`); C_d, stress, counts. ``beside``: a
+    function of dt run after every step (the uniform run in lockstep, so both see the
+    shared machine's load alike), timed apart (``beside_wall_s``)."""
     import taichi as ti
 
     from tifish.amr.flow import AMRFlow
@@ -114,18 +118,26 @@ def refined_sphere(cfg: dict, steps: int | None = None, log_every: int = 0) -> d
     sample_at = {int(round((t_start + (k + 1) * average / cfg["samples"]) / dt))
                  for k in range(cfg["samples"])}
     traction, its = [], 0
-    t0 = time.perf_counter()
+    wall = beside_wall = 0.0
     for n in range(1, steps + 1):
+        ti.sync()
+        t0 = time.perf_counter()
         flow.step(dt)
+        ti.sync()
+        wall += time.perf_counter() - t0
+        if beside is not None:
+            t0 = time.perf_counter()
+            beside(dt)
+            ti.sync()
+            beside_wall += time.perf_counter() - t0
         its += flow.last_iterations
         if n in sample_at:
             body.patch.gather()
             traction.append(surface_force(body.view(flow), surf)["force"][0] / q)
         if log_every and n % log_every == 0:
             print(f"t={flow.time:.3f} step={n}/{steps} cd={body.force[0] / q:.4f} "
-                  f"its={flow.last_iterations} wall={time.perf_counter() - t0:.0f}s",
+                  f"its={flow.last_iterations} wall={wall:.0f}s+{beside_wall:.0f}s",
                   flush=True)
-    wall = time.perf_counter() - t0
     max_div_step = flow.max_divergence() * h / _sphere.U
     flow.velocity_scale = None
     flow.tolerance = 1e-6 if dtype == ti.f32 else 1e-12
@@ -135,7 +147,8 @@ def refined_sphere(cfg: dict, steps: int | None = None, log_every: int = 0) -> d
             "max_div": flow.max_divergence() * h / _sphere.U, "max_div_step": max_div_step,
             "active_cells": int(sum(hier.active_cells_per_level())),
             "cells_per_level": hier.active_cells_per_level(), "iterations_per_step":
-            its / steps, "slip": float(body.slip), "points": len(pos)}
+            its / steps, "slip": float(body.slip), "points": len(pos),
+            "beside_wall_s": beside_wall}
 
 
 def run(preset: str = "quick") -> dict:
@@ -148,20 +161,24 @@ def run(preset: str = "quick") -> dict:
     if runtime.current() is None:
         tifish.init()
     cfg = PRESETS[preset]
-    amr = refined_sphere(cfg)        # first: a set-up error shows before the long run
-    uni = uniform_sphere(cfg) if cfg["uniform"] else None
-    return evaluate(cfg, amr, uni)
+    if not cfg["uniform"]:
+        return evaluate(cfg, refined_sphere(cfg), None)
+    return evaluate(cfg, *lockstep(cfg))
 
 
-def uniform_sphere(cfg: dict, log_every: int = 0) -> dict:
-    """The uniform run at the finest spacing (`tifish.validate._sphere.fixed_sphere`)."""
+def lockstep(cfg: dict, log_every: int = 0) -> tuple[dict, dict]:
+    """The refined run and the uniform one at the finest spacing
+    (`tifish.validate._sphere.fixed_sphere_setup`), stepped alternately with the same dt so
+    that the time ratio compares them under the same load; (refined, uniform) results."""
     from tifish.validate import _sphere
 
-    out = _sphere.fixed_sphere(RE, cfg["d_over_h"], cfg["upstream"], cfg["downstream"],
-                               cfg["lateral"], cfg["t_end"], cfg["average"],
-                               log_every=log_every)
-    return {"cd": out["cd"], "cells": out["setup"]["cells"], "wall_s": out["setup"]["wall_s"],
-            "steps": out["setup"]["steps"]}
+    grid, solver, body, _ = _sphere.fixed_sphere_setup(RE, cfg["d_over_h"], cfg["upstream"],
+                                                       cfg["downstream"], cfg["lateral"])
+    amr = refined_sphere(cfg, log_every=log_every, beside=solver.step)
+    t_end = cfg["t_end"]
+    uni = {"cd": _sphere.window_cd(body, t_end - cfg["average"], t_end),
+           "cells": grid.n_cells, "wall_s": amr["beside_wall_s"], "steps": amr["steps"]}
+    return amr, uni
 
 
 def evaluate(cfg: dict, amr: dict, uni: dict | None) -> dict:
