@@ -30,15 +30,42 @@ def real_array(a: np.ndarray, dtype):
 
 
 class DeviceGhosts:
-    """A `GhostTable` on the device; ``empty`` when it has no rows."""
+    """A `GhostTable` on the device; ``empty`` when it has no rows. Single-entry rows of the
+    level itself go to a copy table unless ``split`` is False (then ``rows`` ... hold every
+    row, for kernels that walk the CSR themselves)."""
 
-    def __init__(self, t: GhostTable, dtype):
+    def __init__(self, t: GhostTable, dtype, split: bool = True):
+        count = np.diff(t.ptr)
+        first = t.ptr[:-1]
+        one = (count == 1) & split
+        if len(t.rows):
+            one &= t.from_parent[np.minimum(first, len(t.src) - 1)] == 0
+        # single-entry rows of the level itself: a plain copy kernel, no CSR loop
+        self.n_copy = int(one.sum())
+        self.copy_rows = index_array(t.rows[one])
+        self.copy_src = index_array(t.src[first[one]])
+        self.copy_weight = real_array(t.weight[first[one]], dtype)
+        keep = np.nonzero(~one)[0]
+        ent = (np.concatenate([np.arange(t.ptr[k], t.ptr[k + 1]) for k in keep])
+               if len(keep) else np.zeros(0, dtype=np.int64))
+        self.n_rows = len(keep)
         self.empty = t.n_rows == 0
-        self.rows = index_array(t.rows)
-        self.ptr = index_array(t.ptr)
-        self.src = index_array(t.src)
-        self.from_parent = index_array(t.from_parent)
-        self.weight = real_array(t.weight, dtype)
+        self.rows = index_array(t.rows[keep])
+        self.ptr = index_array(np.concatenate([[0], np.cumsum(count[keep])]))
+        self.src = index_array(t.src[ent])
+        self.from_parent = index_array(t.from_parent[ent])
+        self.weight = real_array(t.weight[ent], dtype)
+
+    def fill(self, x, parent, parent_scale: float) -> None:
+        """Fill the ghosts of level array ``x`` (``parent``: its coarser level's array; its
+        entries scaled by ``parent_scale``)."""
+        from tifish.kernels import amr as K
+
+        if self.n_copy:
+            K.ghost_copy(x, self.copy_rows, self.copy_src, self.copy_weight)
+        if self.n_rows:
+            K.ghost_fill(x, parent, self.rows, self.ptr, self.src, self.from_parent,
+                         self.weight, parent_scale)
 
 
 class DeviceReflux:

@@ -208,8 +208,7 @@ class AMRFlow:
                 t = lf.ghosts[c]
                 if not t.empty:
                     parent = self.levels[l - 1].u[c] if l else lf.u[c]
-                    K.ghost_fill(lf.u[c], parent, t.rows, t.ptr, t.src, t.from_parent,
-                                 t.weight, 1.0)
+                    t.fill(lf.u[c], parent, 1.0)
 
     def divergence(self, out: list) -> None:
         """out = ∇·u on every level's interior cells (after `synchronise_velocity`, the

@@ -14,6 +14,11 @@ from tifish.amr.ghosts import NestingError
 from tifish.amr.layout import LevelLayout
 
 
+#: Largest block of level 0 (which is dense): with two ghost layers an 8³ block carries 1.7
+#: ghost values per cell, a 16³ block 0.95, a 6³ block (48 × 36 × 36 cells) 3.6.
+LEVEL0_BLOCK = 16
+
+
 def level0_block(cells: tuple[int, int, int], block: int) -> int:
     """The largest even block size ≤ ``block`` that divides every side of level 0."""
     for b in range(block - block % 2, 1, -2):
@@ -39,7 +44,8 @@ class Hierarchy:
         self.origin = np.asarray(origin, dtype=np.float64)
         self.periodic = tuple(bool(p) for p in periodic)
         cells0 = tuple(int(c) for c in cells0)
-        b0 = level0_block(cells0, block)
+        # level 0 is dense: larger blocks where its sides allow (a smaller ghost share)
+        b0 = level0_block(cells0, max(block, LEVEL0_BLOCK))
         nb0 = np.asarray(cells0) // b0
         all0 = np.stack(np.meshgrid(*[np.arange(n) for n in nb0], indexing="ij"),
                         -1).reshape(-1, 3)

@@ -98,6 +98,8 @@ class CompositePoisson:
         bottom = self.mg[-1].layout
         self.direct_bottom = (DirectBottom(bottom) if self.bottom_sweeps * bottom.n_cells
                               > BOTTOM_SWEEP_CELLS else None)
+        self.bottom_ghosts = device.DeviceGhosts(build_ghost_table(bottom, None, 1, "face"),
+                                                 dtype, split=False)
         self._partial = [ti.ndarray(ti.f64, shape=(max(x.n_blocks, 1),)) for x in lv]
         self.last_iterations = 0
         self.last_vcycles = 0
@@ -217,7 +219,7 @@ class CompositePoisson:
     def _fill(self, m: _MGLevel, x, parent, kind: str, scale: float) -> None:
         t = m.ghosts_face if kind == "face" else m.ghosts_all
         if not t.empty:
-            K.ghost_fill(x, parent, t.rows, t.ptr, t.src, t.from_parent, t.weight, scale)
+            t.fill(x, parent, scale)
 
     def _smooth(self, m: _MGLevel, sweeps: int, scale: float) -> None:
         parent = m.ghost_parent.e if m.ghost_parent else m.e
@@ -228,8 +230,7 @@ class CompositePoisson:
                 # a half sweep reads only the other colour's neighbours
                 t = m.ghosts_colour[1 - color]
                 if not t.empty:
-                    K.ghost_fill(m.e, parent, t.rows, t.ptr, t.src, t.from_parent, t.weight,
-                                 scale)
+                    t.fill(m.e, parent, scale)
                 K.smooth(m.e, m.rhs, color, nb, B, n, g, h2)
 
     def vcycle(self, r: list, z: list) -> None:
@@ -281,7 +282,7 @@ class CompositePoisson:
         if self.direct_bottom is not None:
             self.direct_bottom.solve(m.e, m.rhs)
             return
-        t = m.ghosts_face
+        t = self.bottom_ghosts
         nb, B, n, g = m.args()
         K.bottom_solve(m.e, m.rhs, t.rows, t.ptr, t.src, t.weight, self.bottom_sweeps,
                        nb, B, n, g, m.layout.h ** 2)

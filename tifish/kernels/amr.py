@@ -25,6 +25,14 @@ def nb_sum(x: ti.template(), idx, n):
 
 
 @ti.kernel
+def ghost_copy(x: nd, rows: nd, src: nd, weight: nd):
+    """x[rows[r]] = weight[r] · x[src[r]]: the ghost rows that copy one value of the level
+    (neighbour blocks, periodic images, wall mirrors), most of them."""
+    for r in range(rows.shape[0]):
+        x[rows[r]] = weight[r] * x[src[r]]
+
+
+@ti.kernel
 def ghost_fill(x: nd, parent: nd, rows: nd, ptr: nd, src: nd, from_parent: nd, weight: nd,
                parent_scale: float):
     """x[rows[r]] = Σ_e weight[e] · (parent[src[e]] · parent_scale if from_parent[e] else
