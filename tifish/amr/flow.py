@@ -14,7 +14,9 @@ One step (t^n → t^n + dt), one dt for all levels (no subcycling), as the unifo
              ghosts of the composite operator, so the composite divergence vanishes to the
              solver's tolerance), then restricted again; p^{n+1} = p^n + ρ ψ / dt.
 
-Periodic boxes only for now (walls, inflow and outflow ghosts for velocities are not built).
+The box's sides are those of `tifish.flow.boundary.Boundary` (periodic, walls, inflow, the
+convective outflow), set on level 0's boundary faces as the uniform solver sets them
+(`tifish.amr.sides`); finer levels must stay inside the box for now.
 """
 from __future__ import annotations
 
@@ -28,9 +30,13 @@ import taichi as ti
 
 from tifish.amr import device
 from tifish.amr.face_ghosts import (build_face_ghost_table, face_dims, face_flat, face_size,
-                                    face_strides, face_restriction_table)
+                                    face_strides, face_restriction_table, parent_reads)
 from tifish.amr.hierarchy import Hierarchy
 from tifish.amr.poisson import CompositePoisson
+from tifish.amr.sides import SideFaces
+from tifish.flow.boundary import INFLOW, Boundary
+from tifish.flow.cfl import stable_dt
+from tifish.flow.solver import FlowSolver
 from tifish.kernels import amr as K
 from tifish.kernels import amr_flow as KF
 
@@ -57,7 +63,17 @@ class AMRFlow:
     U (m/s), the uniform solver's criterion: rms(h_f ∇·u) ≤ tolerance · U."""
 
     def __init__(self, hierarchy: Hierarchy, dtype, density: float, viscosity: float,
-                 tolerance: float = 1e-10, velocity_scale: float | None = None):
+                 tolerance: float = 1e-10, velocity_scale: float | None = None,
+                 boundary: Boundary | None = None):
+        self.boundary = boundary or Boundary.periodic()
+        if tuple(self.boundary.periodic_axes()) != tuple(hierarchy.periodic):
+            raise ValueError("the boundary's periodic axes differ from the hierarchy's")
+        inflow = np.asarray(self.boundary.inflow_velocity, dtype=float)
+        sides = self.boundary.codes()
+        for a in range(3):
+            if INFLOW in sides[2 * a:2 * a + 2] and np.any(np.delete(inflow, a) != 0):
+                raise NotImplementedError("an inflow with tangential velocity on the "
+                                          "refined solver")
         self.hier = hierarchy
         self.dtype = dtype
         self.density = float(density)
@@ -67,14 +83,19 @@ class AMRFlow:
         self.poisson = CompositePoisson(hierarchy, dtype)
         self.levels = [LevelFlow(lay, dtype) for lay in hierarchy.levels]
         r = hierarchy.refine_ratio
-        for l, lf in enumerate(self.levels):
+        reads = [np.zeros(0, dtype=np.int64)] * 3
+        for l in range(len(self.levels) - 1, -1, -1):     # finest first: what it reads
+            lf = self.levels[l]
             parent = hierarchy.levels[l - 1] if l else None
             for c in range(3):
-                lf.ghosts[c] = device.DeviceGhosts(
-                    build_face_ghost_table(lf.layout, parent, r, c), dtype)
+                table = build_face_ghost_table(lf.layout, parent, r, c, sides, also=reads[c])
+                lf.ghosts[c] = device.DeviceGhosts(table, dtype)
+                reads[c] = parent_reads(table)
                 if l:
                     pf, cf = face_restriction_table(lf.layout, parent, r, c)
                     lf.restrict[c] = (device.index_array(pf), device.index_array(cf))
+        self.sides = SideFaces(hierarchy.levels[0], sides, inflow, dtype)
+        self.conv_speed = FlowSolver._convective_speed(self)
         self.p = self.poisson.new_vector()
         self.psi = self.poisson.new_vector()
         self.div = self.poisson.new_vector()
@@ -105,6 +126,7 @@ class AMRFlow:
         with self._phase("forcing"):
             for forcing in self.forcings:
                 forcing.apply(self, dt)
+        self.sides.apply(self.levels[0].u)
         self.project(dt)
         self.time += dt
         self.step_count += 1
@@ -129,6 +151,7 @@ class AMRFlow:
             for c in range(3):
                 KF.momentum_rhs(lf.u[c], lf.u[(c + 1) % 3], lf.u[(c + 2) % 3], lf.H[c][new],
                                 lf.lay, c, nb, B, g, 1.0 / lay.h, self.nu)
+        self.sides.outflow_update(self.levels[0].u, self.conv_speed * dt / self.hier.levels[0].h)
         for l, lf in enumerate(self.levels):
             lay = lf.layout
             nb, B, g = lay.n_blocks, lay.block, lay.ghost
@@ -136,6 +159,7 @@ class AMRFlow:
                 KF.ab2_update(lf.u[c], lf.H[c][new], lf.H[c][1 - new], self.p[l], lf.lay, c,
                               nb, B, g, dt * (1.0 + 0.5 * ratio), dt * 0.5 * ratio,
                               dt / (self.density * lay.h))
+        self.sides.apply(self.levels[0].u, balance=False)
 
     def project(self, dt: float | None) -> None:
         """Make the composite velocity divergence free; with ``dt``, p += ρ ψ / dt."""
@@ -151,8 +175,11 @@ class AMRFlow:
                 rtol = 0.0
                 atol = (self.tolerance * self.velocity_scale / self.hier.finest.h
                         * math.sqrt(self.poisson.volume))
+            # at least one cycle per step, as the uniform solver: a warm start that already
+            # meets a loose tolerance in the mean leaves the divergence near the body
             self.last_residual = self.poisson.solve_fac(self.div, self.psi, rtol=rtol,
-                                                        atol=atol, max_cycles=60)
+                                                        atol=atol, max_cycles=60,
+                                                        min_cycles=int(dt is not None))
         self.last_iterations = self.poisson.last_iterations
         for lf, psi in zip(self.levels, self.psi):
             lay = lf.layout
@@ -181,8 +208,7 @@ class AMRFlow:
                 t = lf.ghosts[c]
                 if not t.empty:
                     parent = self.levels[l - 1].u[c] if l else lf.u[c]
-                    K.ghost_fill(lf.u[c], parent, t.rows, t.ptr, t.src, t.from_parent,
-                                 t.weight, 1.0)
+                    t.fill(lf.u[c], parent, 1.0)
 
     def divergence(self, out: list) -> None:
         """out = ∇·u on every level's interior cells (after `synchronise_velocity`, the
@@ -205,6 +231,20 @@ class AMRFlow:
                              lay.ghost)
             out = max(out, float(np.max(part.to_numpy()[:lay.n_blocks])))
         return out
+
+    def max_speed_sum(self) -> float:
+        """max over every level's cells of Σ_a max(|u_a| on the cell's two a-faces), m/s."""
+        out = 0.0
+        for l, (lf, lay) in enumerate(zip(self.levels, self.hier.levels)):
+            part = self.poisson._partial[l]
+            KF.block_speed_sum(*lf.u, part, lf.lay, lay.n_blocks, lay.block, lay.ghost)
+            out = max(out, float(np.max(part.to_numpy()[:lay.n_blocks])))
+        return out
+
+    def cfl_dt(self, cfl: float = 0.3) -> float:
+        """Largest stable step (s) at Courant number ``cfl`` on the finest cells
+        (`tifish.flow.cfl.stable_dt`)."""
+        return stable_dt(self.max_speed_sum(), self.hier.finest.h, self.nu, cfl)
 
     # --- NumPy access ------------------------------------------------------------------
     def own_faces(self, l: int, c: int) -> tuple[np.ndarray, np.ndarray]:
@@ -237,6 +277,8 @@ class AMRFlow:
                     pos[:, c] -= 0.5 * lay.h
                     arr[face_flat(lay, s, loc, c)] = fn(pos, c, lay.h)
                 lf.u[c].from_numpy(arr.astype(np_t))
+        self.sides.outflow_update(self.levels[0].u, 0.0)   # outflow faces keep their values
+        self.sides.apply(self.levels[0].u)
         self.synchronise_velocity()
 
     def velocity_error(self, fn) -> tuple[float, float]:

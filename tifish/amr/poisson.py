@@ -28,11 +28,17 @@ import numpy as np
 import taichi as ti
 
 from tifish.amr import device
-from tifish.amr.ghosts import build_ghost_table
-from tifish.amr.hierarchy import Hierarchy
+from tifish.amr.bottom import DirectBottom
+from tifish.amr.ghosts import build_ghost_table, split_by_colour
+from tifish.amr.hierarchy import Hierarchy, level0_block
 from tifish.amr.layout import LevelLayout
 from tifish.amr.transfer import prolongation_table, reflux_table, restriction_table
 from tifish.kernels import amr as K
+
+
+#: Above this many cell updates per bottom solve (sweeps × cells) the coarsest level is
+#: factorised instead (about 10⁶: a 6×4×4 bottom takes 15 000, a 24×18×18 one 18 million).
+BOTTOM_SWEEP_CELLS = 1_000_000
 
 
 class _MGLevel:
@@ -87,6 +93,13 @@ class CompositePoisson:
             self._build_tables(m)
         self._build_composite(amr_mg)
         self.bottom_sweeps = 4 * max(self.mg[-1].layout.cells) ** 2 + 8
+        # a large coarsest level is solved directly (`tifish.amr.bottom`): Gauss-Seidel would
+        # cost bottom_sweeps passes over it
+        bottom = self.mg[-1].layout
+        self.direct_bottom = (DirectBottom(bottom) if self.bottom_sweeps * bottom.n_cells
+                              > BOTTOM_SWEEP_CELLS else None)
+        self.bottom_ghosts = device.DeviceGhosts(build_ghost_table(bottom, None, 1, "face"),
+                                                 dtype, split=False)
         self._partial = [ti.ndarray(ti.f64, shape=(max(x.n_blocks, 1),)) for x in lv]
         self.last_iterations = 0
         self.last_vcycles = 0
@@ -97,8 +110,10 @@ class CompositePoisson:
         gp = m.ghost_parent
         pl = gp.layout if gp else None
         rg = round(pl.h / m.layout.h) if gp else 1
-        m.ghosts_face = device.DeviceGhosts(build_ghost_table(m.layout, pl, rg, "face"),
-                                            self.dtype)
+        face = build_ghost_table(m.layout, pl, rg, "face")
+        m.ghosts_face = device.DeviceGhosts(face, self.dtype)
+        m.ghosts_colour = [device.DeviceGhosts(t, self.dtype)
+                           for t in split_by_colour(face, m.layout)]
         m.ghosts_all = device.DeviceGhosts(build_ghost_table(m.layout, pl, rg, "all"),
                                            self.dtype)
         if m.coarse is None:
@@ -204,7 +219,7 @@ class CompositePoisson:
     def _fill(self, m: _MGLevel, x, parent, kind: str, scale: float) -> None:
         t = m.ghosts_face if kind == "face" else m.ghosts_all
         if not t.empty:
-            K.ghost_fill(x, parent, t.rows, t.ptr, t.src, t.from_parent, t.weight, scale)
+            t.fill(x, parent, scale)
 
     def _smooth(self, m: _MGLevel, sweeps: int, scale: float) -> None:
         parent = m.ghost_parent.e if m.ghost_parent else m.e
@@ -212,7 +227,10 @@ class CompositePoisson:
         h2 = m.layout.h ** 2
         for _ in range(sweeps):
             for color in (0, 1):
-                self._fill(m, m.e, parent, "face", scale)
+                # a half sweep reads only the other colour's neighbours
+                t = m.ghosts_colour[1 - color]
+                if not t.empty:
+                    t.fill(m.e, parent, scale)
                 K.smooth(m.e, m.rhs, color, nb, B, n, g, h2)
 
     def vcycle(self, r: list, z: list) -> None:
@@ -249,7 +267,8 @@ class CompositePoisson:
         out, lay = [], lay0
         while all(c % 4 == 0 for c in lay.cells) and min(lay.cells) >= 4:
             cells = tuple(c // 2 for c in lay.cells)
-            B = lay.block // 2 if lay.block >= 4 else 2
+            # the largest even block that divides the coarser sides (they are even)
+            B = level0_block(cells, max(lay.block // 2, 2))
             nb = np.asarray(cells) // B
             blocks = np.stack(np.meshgrid(*[np.arange(k) for k in nb], indexing="ij"),
                               -1).reshape(-1, 3)
@@ -260,7 +279,10 @@ class CompositePoisson:
     def _bottom(self, m: _MGLevel) -> None:
         """The coarsest uniform level: Gauss-Seidel sweeps in one launch (a few cells; the
         problem is singular and compatible, so the sweeps converge to a solution)."""
-        t = m.ghosts_face
+        if self.direct_bottom is not None:
+            self.direct_bottom.solve(m.e, m.rhs)
+            return
+        t = self.bottom_ghosts
         nb, B, n, g = m.args()
         K.bottom_solve(m.e, m.rhs, t.rows, t.ptr, t.src, t.weight, self.bottom_sweeps,
                        nb, B, n, g, m.layout.h ** 2)
@@ -326,11 +348,12 @@ class CompositePoisson:
         return res
 
     def solve_fac(self, b: list, x: list, rtol: float = 1e-10, atol: float = 0.0,
-                  max_cycles: int = 20) -> float:
+                  max_cycles: int = 20, min_cycles: int = 0) -> float:
         """FAC cycles x += V(b - L x) from x until ‖r‖ ≤ max(rtol ‖b‖, atol); falls back to
         `solve` (BiCGStab) if a cycle reduces the residual by less than half. One V-cycle and
         one operator per cycle, where a BiCGStab iteration takes two of each: the projection
-        of a time step, warm-started, usually needs one or two cycles."""
+        of a time step, warm-started, usually needs one or two cycles (at least
+        ``min_cycles``)."""
         self.remove_mean(b)
         r, z = self._scratch_pair()
         target = max(rtol * math.sqrt(self.dot(b, b)), atol)
@@ -341,7 +364,7 @@ class CompositePoisson:
             return self.solve(b, x, rtol=rtol, atol=atol)
         self.last_history = [res]
         cycles = 0
-        while res > target and cycles < max_cycles:
+        while (res > target or cycles < min_cycles) and cycles < max_cycles:
             self.vcycle(r, z)
             self.axpby(x, z, x, 1.0, 1.0)
             cycles += 1
