@@ -105,7 +105,7 @@ def simulate(sequence_path: str | os.PathLike, output_path: str | os.PathLike | 
     free: let the body swim (`tifish.run.free_loop`): the sequence gives the body-frame deformation
     and the first pose, the fluid forces the rigid motion (planar, or all six degrees of
     freedom with ``six_dof``); the swum motion is written as a new seq.h5 to ``swum_path``
-    (default ``<name>.free.h5`` beside the results). Free runs write no checkpoints yet.
+    (default ``<name>.free.h5`` beside the results). Free runs checkpoint and resume as the others (`FreeFlowRun.capture`).
     Returns a summary dict (output, frames, steps, wall_s, cells, arch, key, and status:
     "ran", "resumed" or "already done"; swum for a free run).
     """
@@ -113,8 +113,6 @@ def simulate(sequence_path: str | os.PathLike, output_path: str | os.PathLike | 
     from tifish.run.runtime import init
 
     seq, cfg, out = prepare(sequence_path, output_path, preset, config_path, overrides)
-    if free and resume:
-        raise InputError("--resume", "", "free-swimming runs write no checkpoints yet")
     if free and cfg.levels > 1:
         raise InputError("--free", "", f"free swimming on refined grids (preset {cfg.name!r}, "
                          f"{cfg.levels} levels) is not built yet; use a one-level preset")
@@ -171,10 +169,8 @@ def simulate(sequence_path: str | os.PathLike, output_path: str | os.PathLike | 
             if progress is not None:
                 progress.update(run.time, run.steps, run.wall_s)
             now = _time.perf_counter()
-            if free and interrupted["flag"]:
-                raise KeyboardInterrupt
             # Before the first step there is nothing a checkpoint would save.
-            due = not free and run.steps > 0 and now - last_ckpt >= cfg.checkpoint_every
+            due = run.steps > 0 and now - last_ckpt >= cfg.checkpoint_every
             if interrupted["flag"] or due:
                 arrays, meta = run.capture()
                 meta.update(key=key, format=CHECKPOINT_FORMAT, tifish_version=__version__,
