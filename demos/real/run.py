@@ -2,8 +2,9 @@
 
 1. `tifish import dlc` of demos/real/bout_a.csv and bout_b.csv (648 frames/s, 14 spine
    keypoints, 25.2 µm per pixel) with --bouts, into OUT/a and OUT/b (bout_000.h5, bouts.csv);
-2. `tifish simulate --preset ci` and `tifish plot` on the first bout of each (pass `a` or `b`
-   as a second argument to run only that one).
+2. `tifish simulate --preset ci --config demos/real/demo.toml` (its first 50 ms) and
+   `tifish plot` on the first bout of each (pass `a` or `b` as a second argument to run only
+   that one).
 """
 from __future__ import annotations
 
@@ -33,7 +34,8 @@ def main(out: str = "demos/out/real", only: str | None = None) -> None:
         seq = folder / "bout_000.h5"
         tifish("info", str(seq))
         results = folder / "results.h5"
-        tifish("simulate", str(seq), "--preset", "ci", "--quiet", "-o", str(results))
+        tifish("simulate", str(seq), "--preset", "ci", "--config", str(HERE / "demo.toml"), "--quiet",
+               "-o", str(results))
         tifish("plot", str(results), "-o", str(folder / "figures"))
 
 

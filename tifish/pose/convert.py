@@ -13,7 +13,8 @@
    distance of the points to the curve above ``max_rms`` × ℓ) or jump (`repair.jumps`) are
    unusable; `repair.segments` bridges gaps of up to ``max_gap`` s and splits at longer ones;
 6. per segment the fit parameters (ψ, c, snout) are bridged and smoothed in time
-   (`repair.bridge_and_smooth`, window ``smooth`` s);
+   (`repair.smooth_in_time`: smoothing splines, the smoothing chosen by generalised
+   cross-validation from the data's own noise unless ``smooth`` gives a bandwidth in s);
 7. with ``bouts``, each segment is split into swim bouts (`bouts.find_bouts`);
 8. each piece becomes a Sequence on ``stations`` uniform stations, with the default larva's
    morphology scaled to ℓ, and is written atomically with provenance attributes.
@@ -32,6 +33,7 @@ from tifish.pose import repair
 from tifish.pose.formats import PoseTrack
 from tifish.pose.midline import fit_frames, make_basis
 
+SHORTEST = 8  # frames: the fewest a piece may have (the temporal smoothing needs a few per beat)
 LOOSE = 4.0  # a fit parameter with this many times its median variance is bridged, not trusted
 PLANAR = "planar body at constant depth z = 0, seen from above (2D pose import)"
 
@@ -40,7 +42,8 @@ PLANAR = "planar body at constant depth z = 0, seen from above (2D pose import)"
 class ImportOptions:
     """fps: frames per second. scale: m per file unit, or None. length: body length ℓ (m), or
     None. age_dpf: for the metadata. frames: (A, B) or None. min_likelihood: DLC/SLEAP
-    threshold. max_gap: longest bridged gap (s). smooth: temporal smoothing window (s).
+    threshold. max_gap: longest bridged gap (s). smooth: temporal smoothing bandwidth (s), or None
+    for the one generalised cross-validation chooses.
     head: stiff head's end, s/ℓ. stations: output stations. bouts: split into bouts.
     max_rms: largest RMS point-to-curve distance of a usable frame (fraction of ℓ; not applied
     to angle tables, whose chained points drift by construction). outlier: a point farther
@@ -53,7 +56,7 @@ class ImportOptions:
     frames: tuple[int | None, int | None] | None = None
     min_likelihood: float = 0.5
     max_gap: float = 0.02
-    smooth: float = 0.006
+    smooth: float | None = None
     head: float = 0.1
     stations: int = 101
     bouts: bool = False
@@ -82,10 +85,11 @@ def import_track(track: PoseTrack, options: ImportOptions) -> dict:
     p = track.path
     if o.fps is None or not (np.isfinite(o.fps) and o.fps > 0):
         raise InputError(p, "--fps", f"the frame rate is required and must be positive, got {o.fps}")
-    pts, lik, frames = track.points, track.likelihood, track.frames
+    pts, lik, frames, chords = track.points, track.likelihood, track.frames, track.chords
     if o.frames is not None:
         sl = slice(*o.frames)
         pts, lik, frames = pts[sl], lik[sl], frames[sl]
+        chords = None if chords is None else chords[sl]
         if len(frames) < 2:
             raise InputError(p, "--frames", f"{o.frames[0]}:{o.frames[1]} selects {len(frames)} frames")
     good, counts = repair.screen(pts, lik, o.min_likelihood, image=track.kind != "angles")
@@ -108,13 +112,13 @@ def import_track(track: PoseTrack, options: ImportOptions) -> dict:
     if track.y_down:
         world = world * np.array([1.0, -1.0])
     basis = make_basis(o.head, intervals=int(np.clip((len(sigma) - 1) // 3, 1, 4)))
-    fit = fit_frames(world, good, sigma, length, basis, outlier=o.outlier, chords_only=track.kind == "angles")
+    fit = fit_frames(world, good, sigma, length, basis, outlier=o.outlier, chords_only=track.kind == "angles",
+                     chords=chords)
     usable = fit.fitted & ((fit.rms <= o.max_rms * length) | (track.kind == "angles"))
     jumped = repair.jumps(np.where(usable[:, None], fit.snout, np.nan), length)
     usable &= ~jumped
     gap = max(0, int(np.floor(o.max_gap * o.fps + 1e-9)))
-    window = repair.savgol_window(o.fps, o.smooth)
-    minimum = max(window, 8)
+    minimum = SHORTEST
     runs = repair.segments(usable, gap)
     long_runs = [r for r in runs if r[1] - r[0] >= minimum]
     if not long_runs:
@@ -123,7 +127,7 @@ def import_track(track: PoseTrack, options: ImportOptions) -> dict:
                          "too many keypoints missing)")
     pieces = []
     for a, b in long_runs:
-        pieces.extend(_pieces(a, b, frames, fit, usable, o, window, basis))
+        pieces.extend(_pieces(a, b, frames, fit, usable, o, basis))
     if not pieces:
         raise InputError(p, "--bouts", "no swim bout found (the tail never moved above the threshold)")
     counts.update(rejected_far_from_curve=fit.rejected, frames_unusable=int((~usable).sum()),
@@ -148,7 +152,7 @@ def _scale(track: PoseTrack, o: ImportOptions, spine: float) -> float:
     raise InputError(track.path, "--scale", "give --scale (m per pixel) or --length (body length, m)")
 
 
-def _pieces(a: int, b: int, frames, fit, usable, o: ImportOptions, window: int, basis) -> list[Piece]:
+def _pieces(a: int, b: int, frames, fit, usable, o: ImportOptions, basis) -> list[Piece]:
     from tifish.pose.bouts import find_bouts
 
     ok = usable[a:b]
@@ -157,14 +161,17 @@ def _pieces(a: int, b: int, frames, fit, usable, o: ImportOptions, window: int, 
     values = np.concatenate([psi[:, None], fit.coef[a:b], fit.snout[a:b]], axis=1)
     var = fit.variance[a:b]
     var = np.concatenate([var[:, 2:3], var[:, 3:], var[:, :2]], axis=1)  # same order as values
-    # A parameter the frame's points leave loose (variance well above its usual) is bridged
-    # from the neighbouring frames like a lost frame.
+    # Each frame's value is weighted by how well its points determine it (the inverse of its
+    # variance, capped at the typical one); a parameter they leave loose (variance well above
+    # its usual) is bridged from the neighbouring frames like a lost frame.
     typical = np.nanmedian(var[ok], axis=0) if ok.any() else np.ones(var.shape[1])
     ok_col = ok[:, None] & (var <= LOOSE * typical[None, :])
     ok_col[:, ~ok_col.any(axis=0)] = ok[:, None]  # never firm: trust the frames as they are
-    smooth = repair.bridge_and_smooth(values, ok_col, window)
-    J = basis.size
+    with np.errstate(all="ignore"):
+        weight = np.where(ok_col, np.minimum(1.0, typical[None, :] / var), 0.0)
     time = frames[a:b] / float(o.fps)
+    smooth = repair.smooth_in_time(time, values, np.nan_to_num(weight), o.smooth)
+    J = basis.size
     whole = Piece(a, b, time, smooth[:, 0], smooth[:, 1:1 + J], smooth[:, 1 + J:])
     if not o.bouts:
         return [whole]
@@ -172,7 +179,7 @@ def _pieces(a: int, b: int, frames, fit, usable, o: ImportOptions, window: int, 
     out = []
     for bout in find_bouts(time, tail):
         i, j = bout.start, bout.stop
-        if j - i < max(window, 8):
+        if j - i < SHORTEST:
             continue
         out.append(Piece(a + i, a + j, time[i:j], whole.psi[i:j], whole.coef[i:j], whole.snout[i:j],
                          bout.frequency))

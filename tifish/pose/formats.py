@@ -13,7 +13,8 @@ as the tail tip (s = ℓ).
   `tail_angle_0` … `tail_angle_{n-1}`), turned into points: the first tail point H behind the
   head point along the body axis, then one segment of S per angle (angles from the body axis,
   cumulative, counter-clockwise in the table's x-y axes); spikes and short holes along the
-  body are repaired first (`repair.repair_angles`).
+  body are repaired first (`repair.repair_angles`); the chords whose angle was measured are
+  marked (`PoseTrack.chords`), and only they are fitted.
 """
 from __future__ import annotations
 
@@ -35,6 +36,8 @@ class PoseTrack:
     names: the K keypoint names, snout first. frames: (T,) frame numbers in the file.
     path: the source file. kind: "dlc", "sleap" or "angles". scale: metres per file unit when
     the format fixes it (angles tables), else None. y_down: image axes (y pointing down).
+    chords: (T,K) bool or None; for chains of measured angles, whether the chord from point k
+    to k+1 was measured (its points may still be placed by a filled-in angle).
     """
 
     points: np.ndarray
@@ -46,6 +49,7 @@ class PoseTrack:
     scale: float | None = None
     y_down: bool = True
     repaired: dict = field(default_factory=dict)
+    chords: np.ndarray | None = None
 
 
 def _pick_spine(path: str, available: list[str], spine: list[str]) -> list[int]:
@@ -208,7 +212,11 @@ def read_angles(path: str | os.PathLike, head_length: float, segment_length: flo
     except ValueError as err:
         raise InputError(p, "data rows", f"not numbers ({err})") from None
     head, heading = table[:, :2], table[:, 2]
-    tail, repaired = repair_angles(table[:, 3:])
+    # Angles are measured from the body axis, not from the segment before: a missing one leaves
+    # the others valid. Every interior hole is filled to place the points behind it, and only
+    # the measured angles' chords are fitted.
+    tail, repaired = repair_angles(table[:, 3:], longest=n)
+    measured = np.isfinite(table[:, 3:]) & (tail == table[:, 3:])
     back = heading + np.pi  # the body axis points from the head towards the tail
     steps = np.concatenate([np.full((len(table), 1), head_length), np.full((len(table), n), segment_length)], 1)
     angles = np.concatenate([back[:, None], back[:, None] + tail], 1)
@@ -219,6 +227,9 @@ def read_angles(path: str | os.PathLike, head_length: float, segment_length: flo
     names = ["head"] + [f"tail_{i}" for i in range(n + 1)]
     track = _track(p, "angles", xy, lik, names, np.arange(len(table)), scale=scale, y_down=False)
     track.repaired = repaired
+    head_ok = np.all(np.isfinite(table[:, :3]), axis=1)
+    track.chords = np.concatenate([head_ok[:, None], measured & head_ok[:, None],
+                                   np.zeros((len(table), 1), bool)], axis=1)
     return track
 
 

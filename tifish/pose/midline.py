@@ -111,7 +111,8 @@ class FrameFit:
 def fit_frames(points: np.ndarray, good: np.ndarray, sigma: np.ndarray, length: float,
                basis: MidlineBasis, penalty: float = 3e-7, outlier: float = 0.03,
                passes: int = 2, iterations: int = 3, max_curvature: float = 20.0,
-               chords_only: bool = False, chord_penalty: float = 1e-4) -> FrameFit:
+               chords_only: bool = False, chord_penalty: float = 1e-4,
+               chords: np.ndarray | None = None) -> FrameFit:
     """Fit every frame's midline (module docstring).
 
     points: (T,K,2) m, world x-y. good: (T,K) bool, points to use. sigma: (K,) keypoint
@@ -121,12 +122,13 @@ def fit_frames(points: np.ndarray, good: np.ndarray, sigma: np.ndarray, length: 
     frame whose |κ| ℓ exceeds ``max_curvature`` somewhere. iterations: Gauss-Newton steps on
     the point positions after the chord fit. chords_only: the chord fit alone (penalty
     ``chord_penalty``) and the snout at the first point, for chains of measured angles
-    (tail-angle tables) whose point errors are not independent.
+    (tail-angle tables) whose point errors are not independent; chords: (T,K) the measured
+    chords of such chains (from each point to the next), default all whose points are kept.
     """
     good = good.copy()
     rejected = 0
     if chords_only:
-        psi, coef, fitted, var = _fit_angles(points, good, sigma, basis, chord_penalty)
+        psi, coef, fitted, var, rejected = _fit_chains(points, good, sigma, basis, chord_penalty, passes + 1, chords)
         # The chain's first point is the measured head point; the others carry its error and
         # the sum of the angle errors before them.
         snout = np.where(good[:, :1], points[:, 0], np.nan)
@@ -134,10 +136,10 @@ def fit_frames(points: np.ndarray, good: np.ndarray, sigma: np.ndarray, length: 
         variance = np.concatenate([np.ones((len(psi), 2)), var], axis=1)
         rms = np.sqrt(np.sum(np.where(good, dist, 0.0) ** 2, 1) / np.maximum(good.sum(1), 1))
         return FrameFit(psi=psi, coef=coef, snout=snout, rms=rms, good=good, fitted=fitted & good[:, 0],
-                        rejected=0, variance=variance)
+                        rejected=rejected, variance=variance)
     for _ in range(passes + 1):
         # The chord fit only starts Gauss-Newton: a firm penalty keeps it tame where points are lost.
-        psi, coef, fitted, _ = _fit_angles(points, good, sigma, basis, 1e-3)
+        psi, coef, fitted, _, _ = _fit_angles(points, good, sigma, basis, 1e-3)
         snout, dist = _place(points, good, sigma, length, basis, psi, coef)
         variance = np.full((len(psi), basis.size + 3), np.inf)
         loo = dist
@@ -210,10 +212,15 @@ def _chord_design(good, sigma, basis: MidlineBasis) -> tuple[np.ndarray, np.ndar
     return b, np.concatenate([np.ones((T, K, 1)), rows], axis=-1)
 
 
-def _fit_angles(points, good, sigma, basis: MidlineBasis, penalty: float):
+def _fit_angles(points, good, sigma, basis: MidlineBasis, penalty: float, use=None):
+    """Chord fit of every frame: (ψ, c, fitted, variance of (ψ, c)) and each chord's
+    leave-one-out angle residual (T,K) rad (0 where the chord is not used). use: (T,K) chords
+    (from each keypoint to its successor) to fit, default all."""
     T, K, _ = points.shape
     J = basis.size
     b, angle, weight = _chords(points, good)
+    if use is not None:
+        weight = np.where(use, weight, 0.0)
     _, A = _chord_design(good, sigma, basis)
     w = weight / max(np.max(weight), 1e-300)
     AtA = np.einsum("tk,tki,tkj->tij", w * w, A, A)
@@ -226,9 +233,44 @@ def _fit_angles(points, good, sigma, basis: MidlineBasis, penalty: float):
     fitted = n_chords >= max(3, (J + 1) // 2 + 1)
     normal = AtA + reg[None]
     sol = np.linalg.solve(normal, Atb[..., None])[..., 0]
+    inverse = np.linalg.inv(normal)
+    # Leave-one-out residuals r_k / (1 − h_kk): an outlying chord bends the fit towards itself,
+    # so its plain residual understates it and its neighbours' overstate them.
+    hat = w * w * np.einsum("tki,tij,tkj->tk", A, inverse, A)
+    residual = angle - np.einsum("tki,ti->tk", A, sol)
+    loo = np.where(weight > 0, residual / np.maximum(1.0 - hat, 1e-6), 0.0)
     sol[~fitted] = np.nan
-    var = np.diagonal(np.linalg.inv(normal), axis1=1, axis2=2)
-    return sol[:, 0], sol[:, 1:], fitted, var
+    var = np.diagonal(inverse, axis1=1, axis2=2)
+    return sol[:, 0], sol[:, 1:], fitted, var, loo
+
+
+def _fit_chains(points, good, sigma, basis: MidlineBasis, penalty: float, passes: int,
+                chords: np.ndarray | None = None, limit: float = 4.0):
+    """Chord fit of chains of measured angles with outlying angles dropped.
+
+    A tail-angle tracker's error is in its angles, so a bad angle is a bad chord (its points
+    are all shifted behind it, the other chords keep their angles): in each frame whose largest
+    leave-one-out chord residual exceeds ``limit`` times the recording's robust angle noise
+    (1.4826 × the median absolute residual, so the threshold follows the data), that chord is
+    dropped and the frame refitted, ``passes`` times at most. Returns `_fit_angles`' first
+    four results and the number of chords dropped.
+    """
+    use = good.copy() if chords is None else good & chords
+    rejected = 0
+    for n in range(passes + 1):
+        psi, coef, fitted, var, loo = _fit_angles(points, good, sigma, basis, penalty, use)
+        size = np.abs(np.where(fitted[:, None], loo, 0.0))
+        used = size[size > 0]
+        if n == passes or used.size == 0:
+            break
+        noise = 1.4826 * np.median(used)
+        worst = np.argmax(size, axis=1)
+        rows = np.nonzero(size[np.arange(len(size)), worst] > limit * noise)[0]
+        if rows.size == 0:
+            break
+        use[rows, worst[rows]] = False
+        rejected += int(rows.size)
+    return psi, coef, fitted, var, rejected
 
 
 def centreline(sigma: np.ndarray, length: float, basis: MidlineBasis, psi: np.ndarray,

@@ -8,9 +8,9 @@
   larva makes in one frame) is not used;
 - `segments`: runs of usable frames, gaps of at most ``max_gap`` frames bridged; longer gaps
   split the recording;
-- `bridge_and_smooth`: the per-frame fit parameters smoothed in time by a Savitzky-Golay
-  filter (local cubic fit over ``window`` frames) and interpolated across bridged gaps (cubic
-  spline through the smoothed usable frames), so the midline is smooth in space and in time.
+- `smooth_in_time`: the per-frame fit parameters smoothed in time by smoothing splines whose
+  penalty generalised cross-validation picks from the data's own noise, and predicted across
+  bridged gaps, so the midline is smooth in space and in time.
 """
 from __future__ import annotations
 
@@ -105,81 +105,68 @@ def segments(usable: np.ndarray, max_gap: int) -> list[tuple[int, int]]:
     return [(int(a), int(b)) for a, b in zip(starts, stops)]
 
 
-def savgol_window(fps: float, smooth_time: float, order: int = 3) -> int:
-    """Odd Savitzky-Golay window (frames) spanning about ``smooth_time`` (s), at least order + 2."""
-    n = int(round(smooth_time * fps))
-    n = max(n, order + 2)
-    return n if n % 2 == 1 else n + 1
+def _bridge(col: np.ndarray, keep: np.ndarray, lags: int = 2) -> None:
+    """Fill the interior gaps of ``col`` (N,) in place where not ``keep`` (see `smooth_in_time`).
 
-
-def bridge_and_smooth(values: np.ndarray, usable: np.ndarray, window: int,
-                      order: int = 3) -> np.ndarray:
-    """values (N,P) over one segment, with ``usable`` (N,) or (N,P) marking the frames (per
-    column) to trust.
-
-    Each run of usable frames is smoothed by a Savitzky-Golay filter of ``window`` frames (a
-    shorter odd window on short runs); each other frame is filled by a cubic fitted by least
-    squares to the usable frames on both sides, within ``window`` frames of the gap's edges
-    (the noise then averages over both sides, where a spline through the edge values would
-    carry their noise into the gap). Beyond the first or last usable frame the value is held.
-    """
-    from scipy.signal import savgol_filter
-
-    out = np.array(values, dtype=float)
-    mask = np.broadcast_to(usable.reshape(len(out), -1), out.shape) & np.isfinite(out)
-    t = np.arange(out.shape[0])
-    for j in range(out.shape[1]):
-        col, keep = out[:, j], mask[:, j]
-        for a, b in segments(keep, 0):
-            n = b - a
-            w = min(window, n if n % 2 == 1 else n - 1)
-            if w > order:
-                col[a:b] = savgol_filter(col[a:b], w, order, mode="interp")
-        if (~keep).any():
-            _bridge(t, col, keep, window, order)
-            # Once more over the whole column: the bridge's joins carry kinks that the beam's
-            # accelerations (second time derivatives) would see.
-            n = len(col)
-            w = min(window, n if n % 2 == 1 else n - 1)
-            if w > order:
-                col[:] = savgol_filter(col, w, order, mode="interp")
-    return out
-
-
-def _bridge(t: np.ndarray, col: np.ndarray, keep: np.ndarray, window: int, order: int,
-            lags: int = 6) -> None:
-    """Fill ``col`` (N,) in place where not ``keep`` (see `bridge_and_smooth`).
-
-    Interior gaps: linear prediction, forward from the frames before the gap and backward from
-    those after it, cross-faded linearly (the gap interpolation of Janssen et al. 1986, for
-    oscillating signals such as a tail beat, where a polynomial over the gap cannot follow the
-    wave). The prediction coefficients (``lags`` of them) are fitted by least squares to every
-    run of usable frames in the segment. Gaps at either end hold the nearest usable value.
+    Linear prediction, forward from the frames before the gap and backward from those after
+    it, cross-faded linearly (the gap interpolation of Janssen et al. 1986, for oscillating
+    signals such as a tail beat, where a cubic over the gap flattens the beat). The prediction
+    coefficients (``lags`` of them; two describe one damped oscillation exactly) are fitted by
+    least squares to the already smoothed runs of kept frames, where noise no longer biases them.
+    Gaps without ``lags`` kept frames on both sides keep the spline's values.
     """
     runs = [(a, b) for a, b in segments(keep, 0) if b - a > lags]
-    ar = None
-    if runs:
-        rows = [np.lib.stride_tricks.sliding_window_view(col[a:b], lags + 1) for a, b in runs]
-        X = np.concatenate(rows)
-        if X.shape[0] >= 2 * lags:
-            ar = np.linalg.lstsq(X[:, :-1], X[:, -1], rcond=None)[0]  # x_n from x_{n-lags}..x_{n-1}
-            back = np.linalg.lstsq(X[:, 1:], X[:, 0], rcond=None)[0]  # x_n from x_{n+1}..x_{n+lags}
+    if not runs:
+        return
+    X = np.concatenate([np.lib.stride_tricks.sliding_window_view(col[a:b], lags + 1) for a, b in runs])
+    if X.shape[0] < 2 * lags:
+        return
+    ahead = np.linalg.lstsq(X[:, :-1], X[:, -1], rcond=None)[0]  # x_n from x_{n-lags}..x_{n-1}
+    back = np.linalg.lstsq(X[:, 1:], X[:, 0], rcond=None)[0]  # x_n from x_{n+1}..x_{n+lags}
+    n = len(col)
     for a, b in segments(~keep, 0):
-        if a == 0 and b == len(t):
-            continue  # nothing trusted in this column: leave the fits as they are
-        if a == 0 or b == len(t):
-            col[a:b] = col[b] if a == 0 else col[a - 1]
-            continue
-        if ar is None or a < lags or b + lags > len(t) or not (keep[a - lags:a].all() and keep[b:b + lags].all()):
-            col[a:b] = np.interp(t[a:b], t[keep], col[keep])
+        if a < lags or b + lags > n or not (keep[a - lags:a].all() and keep[b:b + lags].all()):
             continue
         fwd = list(col[a - lags:a])
-        for _ in range(b - a):
-            fwd.append(float(np.dot(ar, fwd[-lags:])))
         bwd = list(col[b:b + lags][::-1])
         for _ in range(b - a):
+            fwd.append(float(np.dot(ahead, fwd[-lags:])))
             bwd.append(float(np.dot(back[::-1], bwd[-lags:])))
-        f = np.array(fwd[lags:])
-        g = np.array(bwd[lags:])[::-1]
         w = (np.arange(b - a) + 1.0) / (b - a + 1.0)
-        col[a:b] = (1.0 - w) * f + w * g
+        col[a:b] = (1.0 - w) * np.array(fwd[lags:]) + w * np.array(bwd[lags:])[::-1]
+
+
+def smooth_in_time(time: np.ndarray, values: np.ndarray, weight: np.ndarray,
+                   bandwidth: float | None = None) -> np.ndarray:
+    """values (N,P) over one segment smoothed in time, each column by a cubic smoothing spline.
+
+    time: (N,) s. weight: (N,) or (N,P), the inverse relative variance of each frame's value (0
+    where the frame is not to be trusted). Each column minimises
+    Σ w_n (v_n − f(t_n))² + λ ∫ f''² dt, with λ from generalised cross-validation
+    (Craven & Wahba 1979: the λ that best predicts each left-out frame from the others, so the
+    noise of the data sets the smoothing, not a fixed window) or, given ``bandwidth`` h (s),
+    λ = h⁴ / Δt (the spline's equivalent kernel spans about h for frames Δt apart). Untrusted
+    frames inside the segment are bridged by the spline; before the first and after the last
+    trusted frame the value is held; interior gaps are then predicted from the smoothed frames on
+    both sides (`_bridge`).
+    """
+    from scipy.interpolate import make_smoothing_spline
+
+    out = np.array(values, dtype=float)
+    w = np.broadcast_to(np.asarray(weight, float).reshape(len(out), -1), out.shape)
+    dt = float(np.median(np.diff(time))) if len(time) > 1 else 1.0
+    t = (np.asarray(time, float) - time[0]) / dt  # in frames: GCV's search is then well scaled
+    for j in range(out.shape[1]):
+        keep = (w[:, j] > 0) & np.isfinite(out[:, j])
+        if keep.sum() < 5:
+            continue  # too few frames to smooth: leave the fits as they are
+        lam = None if bandwidth is None else (bandwidth / dt) ** 4
+        spline = make_smoothing_spline(t[keep], out[keep, j], w=w[keep, j], lam=lam)
+        inside = (t >= t[keep][0]) & (t <= t[keep][-1])
+        col = out[:, j]
+        col[inside] = spline(t[inside])
+        col[t < t[keep][0]] = col[keep][0]
+        col[t > t[keep][-1]] = col[keep][-1]
+        if (~keep).any():
+            _bridge(col, keep)
+    return out
