@@ -79,7 +79,10 @@ def test_angles_table_builds_the_chain(tmp_path):
     tr = read_angles(tmp_path / "t.csv", 0.5e-3, 0.25e-3)
     np.testing.assert_allclose(tr.points[0], [[1, 2], [1.5, 2], [1.75, 2], [1.75, 2.25]], atol=1e-12)
     assert tr.scale == 1e-3 and not tr.y_down
-    assert tr.likelihood[1, 3] == 0.0 and tr.likelihood[1, 2] == 1.0
+    # A lost angle leaves the others valid: its chord is placed (by the nearest measured angle)
+    # but marked unmeasured, so no fit uses it.
+    np.testing.assert_allclose(tr.points[1], [[1, 2], [1.5, 2], [1.75, 2], [2.0, 2]], atol=1e-12)
+    assert tr.chords[0, :3].all() and tr.chords[1, :2].all() and not tr.chords[1, 2] and not tr.chords[:, 3].any()
 
 
 @pytest.mark.parametrize("case, message", [

@@ -90,3 +90,25 @@ def test_centreline_matches_the_body_module():
     s = np.linspace(0, L, 4001)
     ref = centreline_from_curvature(s, basis.curvature(coef, s / L, L)).r[0]
     np.testing.assert_allclose(mine, ref[np.linspace(0, 4000, 9).astype(int)], atol=1e-5 * L)
+
+
+def test_a_wild_angle_in_a_chain_is_the_chord_dropped():
+    basis = make_basis(0.1, 4)
+    coef = np.array([[1.0, 3.0, -2.0, 1.5, 0.5]] * 4)
+    psi = np.array([0.3, 0.4, 0.5, 0.6])
+    pts, sigma = _frames(basis, coef, psi, np.zeros((4, 2)))
+    rng = np.random.default_rng(2)
+    pts = pts + rng.normal(0.0, 2e-3 * L, pts.shape)  # a little noise, so the angle noise is not 0
+    # Frame 1: chord 8's angle 0.6 rad off, as a tail-angle tracker's error is: the points
+    # behind it move with its end, the other chords keep their angles.
+    c, s = np.cos(0.6), np.sin(0.6)
+    d = pts[1, 9] - pts[1, 8]
+    pts[1, 9:] += np.array([c * d[0] - s * d[1], s * d[0] + c * d[1]]) - d
+    fit = fit_frames(pts, np.ones(pts.shape[:2], bool), sigma, L, basis, chords_only=True)
+    assert fit.rejected == 1 and not fit.chords[1, 8] and fit.chords[1, :8].all() and fit.chords[1, 9:13].all()
+    # Same answer as leaving the chord out by hand.
+    chords = np.ones(pts.shape[:2], bool)
+    chords[1, 8] = False
+    by_hand = fit_frames(pts, np.ones(pts.shape[:2], bool), sigma, L, basis, chords_only=True, chords=chords,
+                         passes=-1)
+    np.testing.assert_allclose(fit.coef, by_hand.coef, atol=1e-12)

@@ -1,7 +1,7 @@
-"""Screening, angle repair, jumps, segments, bridging and smoothing (tifish.pose.repair)."""
+"""Screening, angle repair, jumps, segments, smoothing and bridging in time (tifish.pose.repair)."""
 import numpy as np
 
-from tifish.pose.repair import bridge_and_smooth, jumps, repair_angles, savgol_window, screen, segments
+from tifish.pose.repair import jumps, repair_angles, screen, segments, smooth_in_time
 
 
 def _straight(T=20, K=6, spacing=10.0):
@@ -51,34 +51,51 @@ def test_segments_bridge_short_gaps_and_split_long_ones():
     assert segments(np.zeros(4, bool), 3) == []
 
 
-def test_smoothing_keeps_a_cubic_and_the_gap_of_a_wave_is_predicted():
-    t = np.arange(120.0)
-    cubic = 1e-4 * (t - 40) ** 3 - 0.01 * t
-    out = bridge_and_smooth(cubic[:, None], np.ones(120, bool), savgol_window(2000.0, 0.006))
-    np.testing.assert_allclose(out[:, 0], cubic, atol=1e-9)  # Savitzky-Golay of order 3 is exact
-    # A pure oscillation obeys a two-term linear recurrence, so a 12-frame gap is predicted
-    # from both sides to rounding, where a cubic over the gap would miss by a lot.
-    wave = np.stack([np.sin(2 * np.pi * t / 40.0), np.cos(2 * np.pi * t / 28.0)], 1)
+def test_noise_free_frames_are_kept_and_the_gap_of_a_wave_is_predicted():
+    t = np.arange(120.0) / 2000.0
+    # Two damped or pure oscillations: each obeys a two-term linear recurrence, so a 12-frame
+    # gap is predicted from both sides, where a cubic over the gap would flatten the beat.
+    wave = np.stack([np.sin(2 * np.pi * t * 50.0), np.exp(-8.0 * t) * np.cos(2 * np.pi * t * 71.4)], 1)
     usable = np.ones(120, bool)
     usable[60:72] = False
     spoilt = wave.copy()
     spoilt[60:72] = 7.0
-    out = bridge_and_smooth(spoilt, usable, 1)
-    np.testing.assert_allclose(out, wave, atol=1e-6)
+    out = smooth_in_time(t, spoilt, usable.astype(float))
+    # Noise-free data: cross-validation leaves the frames as they are (an interpolating spline).
+    np.testing.assert_allclose(out[usable], wave[usable], atol=1e-3)
+    np.testing.assert_allclose(out[~usable], wave[~usable], atol=5e-3)
+
+
+def test_cross_validation_smooths_as_well_as_the_best_bandwidth():
+    rng = np.random.default_rng(3)
+    t = np.arange(400) / 648.0
+    truth = np.sin(2 * np.pi * 28.0 * t)  # 23 frames per beat, as the real recording
+    noise = 0.1
+    data = truth + rng.normal(0.0, noise, t.shape)
+    out = smooth_in_time(t, data[:, None], np.ones(len(t)))[:, 0]
+    err = np.sqrt(np.mean((out - truth) ** 2))
+    # Against the best fixed bandwidth, found knowing the truth (which the import does not).
+    best = min(np.sqrt(np.mean((smooth_in_time(t, data[:, None], np.ones(len(t)), bandwidth=h)[:, 0]
+                                - truth) ** 2)) for h in np.linspace(0.5, 6.0, 23) / 648.0)
+    assert err < 0.5 * noise and err < 1.1 * best
+
+
+def test_given_bandwidth_damps_a_wave_as_the_spline_filter_does():
+    # On uniform frames the smoothing spline is the filter 1 / (1 + λ ω⁴), λ = (h/Δt)⁴ and ω
+    # in rad per frame: a wave of 20 frames under h = 3 frames keeps 1 / (1 + (3 · 2π/20)⁴).
+    t = np.arange(400) / 1000.0
+    wave = np.sin(2 * np.pi * 50.0 * t)
+    out = smooth_in_time(t, wave[:, None], np.ones(len(t)), bandwidth=3e-3)[:, 0]
+    gain = np.max(np.abs(out[100:300])) / np.max(np.abs(wave[100:300]))
+    assert abs(gain - 1.0 / (1.0 + (3.0 * 2 * np.pi / 20.0) ** 4)) < 0.01
 
 
 def test_per_column_mask_bridges_only_that_column():
-    t = np.arange(60.0)
-    wave = np.stack([np.sin(t / 5.0), np.sin(t / 7.0)], 1)
-    mask = np.ones((60, 2), bool)
-    mask[30:34, 1] = False
+    t = np.arange(60.0) / 1000.0
+    wave = np.stack([np.sin(t * 200.0), np.sin(t * 140.0)], 1)
+    mask = np.ones((60, 2))
+    mask[30:34, 1] = 0.0
     spoilt = wave.copy()
     spoilt[30:34, 1] = 99.0
-    out = bridge_and_smooth(spoilt, mask, 1)
-    np.testing.assert_allclose(out, wave, atol=1e-6)
-
-
-def test_savgol_window_is_odd_and_long_enough():
-    assert savgol_window(648.0, 0.006) == 5
-    assert savgol_window(2000.0, 0.006) == 13
-    assert savgol_window(100.0, 0.006) == 5
+    out = smooth_in_time(t, spoilt, mask)
+    np.testing.assert_allclose(out, wave, atol=1e-4)

@@ -93,3 +93,24 @@ def find_bouts(time: np.ndarray, tail_angle: np.ndarray, threshold: float | None
                           duration=float(time[b - 1] - time[a]),
                           frequency=tail_beat_frequency(time[a:b], tail_angle[a:b])))
     return bouts
+
+
+def beat_bandwidth(time: np.ndarray, tail_angle: np.ndarray, keep: float = 0.99) -> float | None:
+    """Temporal smoothing bandwidth h (s) for `repair.smooth_in_time` that keeps ``keep`` of
+    the amplitude of the fastest tail beat found in the stretch (its bouts' frequencies, or the
+    whole stretch's when no bout is found): 1 / (1 + (2π f h)⁴) = keep. None without a beat.
+
+    Why not cross-validation alone: it picks the smoothing that best predicts the values, and
+    on tracked data (648 frames/s, a 28 Hz beat) that leaves a frame-to-frame jitter of a few
+    per cent, which the beam's accelerations amplify by (π fps / 2π f)² ≈ 130 into stripes of
+    M in time. A swimming larva's midline moves at the beat and its first harmonics; what
+    changes faster is the tracker's noise, so the cut-off is put just above the beat.
+    """
+    bouts = find_bouts(time, tail_angle)
+    rates = [b.frequency for b in bouts if np.isfinite(b.frequency)]
+    if not rates:
+        rates = [tail_beat_frequency(time, tail_angle)]
+    f = max(rates)
+    if not np.isfinite(f) or f <= 0:
+        return None
+    return float((1.0 / keep - 1.0) ** 0.25 / (2.0 * np.pi * f))

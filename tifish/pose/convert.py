@@ -13,8 +13,11 @@
    distance of the points to the curve above ``max_rms`` × ℓ) or jump (`repair.jumps`) are
    unusable; `repair.segments` bridges gaps of up to ``max_gap`` s and splits at longer ones;
 6. per segment the fit parameters (ψ, c, snout) are bridged and smoothed in time
-   (`repair.smooth_in_time`: smoothing splines, the smoothing chosen by generalised
-   cross-validation from the data's own noise unless ``smooth`` gives a bandwidth in s);
+   (`repair.smooth_in_time`: smoothing splines whose bandwidth keeps 99 % of the fastest tail
+   beat found in the data, `bouts.beat_bandwidth`, unless ``smooth`` gives one in s;
+   generalised cross-validation where there is no beat). Tail-angle tables (chains of
+   angles) are fitted twice: the first fit finds the outlying angles, then the angles are
+   smoothed in time (`repair.smooth_chords`) and fitted again with a light spatial penalty;
 7. with ``bouts``, each segment is split into swim bouts (`bouts.find_bouts`);
 8. each piece becomes a Sequence on ``stations`` uniform stations, with the default larva's
    morphology scaled to ℓ, and is written atomically with provenance attributes.
@@ -35,6 +38,7 @@ from tifish.pose.midline import fit_frames, make_basis
 
 SHORTEST = 8  # frames: the fewest a piece may have (the temporal smoothing needs a few per beat)
 LOOSE = 4.0  # a fit parameter with this many times its median variance is bridged, not trusted
+CHAIN_PENALTY = 3e-5  # spatial penalty of the fit to a time-smoothed chain (import-synthetic: 3e-4 biases, 3e-6 is noisy)
 PLANAR = "planar body at constant depth z = 0, seen from above (2D pose import)"
 
 
@@ -43,7 +47,7 @@ class ImportOptions:
     """fps: frames per second. scale: m per file unit, or None. length: body length ℓ (m), or
     None. age_dpf: for the metadata. frames: (A, B) or None. min_likelihood: DLC/SLEAP
     threshold. max_gap: longest bridged gap (s). smooth: temporal smoothing bandwidth (s), or None
-    for the one generalised cross-validation chooses.
+    for the one the tail beat sets (step 6).
     head: stiff head's end, s/ℓ. stations: output stations. bouts: split into bouts.
     max_rms: largest RMS point-to-curve distance of a usable frame (fraction of ℓ; not applied
     to angle tables, whose chained points drift by construction). outlier: a point farther
@@ -67,7 +71,8 @@ class ImportOptions:
 @dataclass
 class Piece:
     """One output: frames [start, stop) of the (sliced) track, time (N,) s, psi (N,) rad,
-    coef (N,J), snout (N,2) m, and the tail-beat frequency (Hz) when it is a bout."""
+    coef (N,J), snout (N,2) m, the tail-beat frequency (Hz) when it is a bout, and the
+    temporal smoothing bandwidth (s, or "gcv") its stretch was smoothed with."""
 
     start: int
     stop: int
@@ -76,6 +81,7 @@ class Piece:
     coef: np.ndarray
     snout: np.ndarray
     frequency: float = float("nan")
+    bandwidth: float | str = "gcv"
 
 
 def import_track(track: PoseTrack, options: ImportOptions) -> dict:
@@ -112,8 +118,21 @@ def import_track(track: PoseTrack, options: ImportOptions) -> dict:
     if track.y_down:
         world = world * np.array([1.0, -1.0])
     basis = make_basis(o.head, intervals=int(np.clip((len(sigma) - 1) // 3, 1, 4)))
-    fit = fit_frames(world, good, sigma, length, basis, outlier=o.outlier, chords_only=track.kind == "angles",
-                     chords=chords)
+    chain = track.kind == "angles"
+    band = None
+    fit = fit_frames(world, good, sigma, length, basis, outlier=o.outlier, chords_only=chain, chords=chords)
+    if chain:
+        # Chains of angles: the first fit finds the outlying angles, the second fits the chain
+        # smoothed in time (`repair.smooth_chords`) with a light spatial penalty.
+        time = frames / float(o.fps)
+        known = fit.fitted & np.isfinite(fit.coef).all(axis=1)
+        band = _bandwidth(time[known], np.nan_to_num(fit.coef[known]), np.ones(known.sum()), basis, o) \
+            if known.sum() >= SHORTEST else "gcv"
+        world, kept = repair.smooth_chords(time, world, fit.chords & fit.fitted[:, None], band)
+        first = fit
+        fit = fit_frames(world, np.isfinite(world).all(-1), sigma, length, basis, chords_only=True,
+                         chords=kept, chord_penalty=CHAIN_PENALTY, passes=-1)
+        fit.rejected = first.rejected
     usable = fit.fitted & ((fit.rms <= o.max_rms * length) | (track.kind == "angles"))
     jumped = repair.jumps(np.where(usable[:, None], fit.snout, np.nan), length)
     usable &= ~jumped
@@ -127,7 +146,7 @@ def import_track(track: PoseTrack, options: ImportOptions) -> dict:
                          "too many keypoints missing)")
     pieces = []
     for a, b in long_runs:
-        pieces.extend(_pieces(a, b, frames, fit, usable, o, basis))
+        pieces.extend(_pieces(a, b, frames, fit, usable, o, basis, band))
     if not pieces:
         raise InputError(p, "--bouts", "no swim bout found (the tail never moved above the threshold)")
     counts.update(rejected_far_from_curve=fit.rejected, frames_unusable=int((~usable).sum()),
@@ -152,7 +171,11 @@ def _scale(track: PoseTrack, o: ImportOptions, spine: float) -> float:
     raise InputError(track.path, "--scale", "give --scale (m per pixel) or --length (body length, m)")
 
 
-def _pieces(a: int, b: int, frames, fit, usable, o: ImportOptions, basis) -> list[Piece]:
+def _pieces(a: int, b: int, frames, fit, usable, o: ImportOptions, basis,
+            chain_band: float | str | None = None) -> list[Piece]:
+    """Frames [a, b) smoothed and bridged in time, and split into bouts with ``o.bouts``.
+    chain_band: for a chain of angles, the bandwidth its angles were smoothed with (its fit
+    parameters are then only cross-validated)."""
     from tifish.pose.bouts import find_bouts
 
     ok = usable[a:b]
@@ -170,9 +193,15 @@ def _pieces(a: int, b: int, frames, fit, usable, o: ImportOptions, basis) -> lis
     with np.errstate(all="ignore"):
         weight = np.where(ok_col, np.minimum(1.0, typical[None, :] / var), 0.0)
     time = frames[a:b] / float(o.fps)
-    smooth = repair.smooth_in_time(time, values, np.nan_to_num(weight), o.smooth)
+    weight = np.nan_to_num(weight)
     J = basis.size
-    whole = Piece(a, b, time, smooth[:, 0], smooth[:, 1:1 + J], smooth[:, 1 + J:])
+    if chain_band is None:
+        band = _bandwidth(time, values[:, 1:1 + J], weight[:, 1:1 + J], basis, o)
+        smooth = repair.smooth_in_time(time, values, weight, band)
+    else:
+        band = chain_band
+        smooth = repair.smooth_in_time(time, values, weight, "gcv")
+    whole = Piece(a, b, time, smooth[:, 0], smooth[:, 1:1 + J], smooth[:, 1 + J:], bandwidth=band)
     if not o.bouts:
         return [whole]
     tail = smooth[:, 1:1 + J] @ basis.Phi[-1]
@@ -182,8 +211,21 @@ def _pieces(a: int, b: int, frames, fit, usable, o: ImportOptions, basis) -> lis
         if j - i < SHORTEST:
             continue
         out.append(Piece(a + i, a + j, time[i:j], whole.psi[i:j], whole.coef[i:j], whole.snout[i:j],
-                         bout.frequency))
+                         bout.frequency, band))
     return out
+
+
+def _bandwidth(time, coef, weight, basis, o: ImportOptions) -> float | str:
+    """Temporal smoothing of one stretch: ``o.smooth`` if given, else `bouts.beat_bandwidth` of
+    its tail angle (from coef (N,J), lightly smoothed by cross-validation first), else "gcv"
+    (no beat found: cross-validation alone)."""
+    from tifish.pose.bouts import beat_bandwidth
+
+    if o.smooth is not None:
+        return o.smooth
+    light = repair.smooth_in_time(time, coef, weight, "gcv")
+    h = beat_bandwidth(time, light @ basis.Phi[-1])
+    return "gcv" if h is None else h
 
 
 def to_sequence(piece: Piece, result: dict, options: ImportOptions, source: str):
@@ -229,7 +271,8 @@ def write_pieces(track: PoseTrack, options: ImportOptions, output: str | os.Path
                       "keypoints": track.names, "options": _options_json(options),
                       "scale_m_per_unit": result["scale"], "frames_kept": [int(frames[piece.start]),
                                                                            int(frames[piece.stop - 1]) + 1],
-                      "points_repaired": result["counts"], "frames_in_file": result["frames_total"]}
+                      "points_repaired": result["counts"], "frames_in_file": result["frames_total"],
+                      "smoothing_bandwidth_s": piece.bandwidth}
         _write(target, to_sequence(piece, result, options, f"tifish.pose.{track.kind} {track.path}"),
                provenance, atomic_write)
     summary = {"files": [str(t) for t in targets], "length": result["length"],

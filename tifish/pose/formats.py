@@ -213,10 +213,15 @@ def read_angles(path: str | os.PathLike, head_length: float, segment_length: flo
         raise InputError(p, "data rows", f"not numbers ({err})") from None
     head, heading = table[:, :2], table[:, 2]
     # Angles are measured from the body axis, not from the segment before: a missing one leaves
-    # the others valid. Every interior hole is filled to place the points behind it, and only
-    # the measured angles' chords are fitted.
+    # the others valid. Every hole is filled to place the points behind it, and only the
+    # measured angles' chords are fitted.
     tail, repaired = repair_angles(table[:, 3:], longest=n)
     measured = np.isfinite(table[:, 3:]) & (tail == table[:, 3:])
+    idx = np.arange(n)
+    for row in tail:  # leading and trailing holes too: a placeholder that no fitted chord uses
+        hole = ~np.isfinite(row)
+        if hole.any() and not hole.all():
+            row[hole] = np.interp(idx[hole], idx[~hole], row[~hole])
     back = heading + np.pi  # the body axis points from the head towards the tail
     steps = np.concatenate([np.full((len(table), 1), head_length), np.full((len(table), n), segment_length)], 1)
     angles = np.concatenate([back[:, None], back[:, None] + tail], 1)

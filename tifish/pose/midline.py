@@ -96,7 +96,7 @@ class FrameFit:
     with enough points to fit. rejected: points dropped as far from the curve. variance: (T,3+J)
     diagonal of the inverse normal matrix for (snout x, snout y, ψ, c) (m² per unit residual²;
     large where the kept points do not determine that parameter, e.g. the tail's coefficient
-    when the tail points are lost)."""
+    when the tail points are lost). chords: (T,K) the chords fitted (chord fits of chains only)."""
 
     psi: np.ndarray
     coef: np.ndarray
@@ -106,6 +106,7 @@ class FrameFit:
     fitted: np.ndarray
     rejected: int
     variance: np.ndarray
+    chords: np.ndarray | None = None
 
 
 def fit_frames(points: np.ndarray, good: np.ndarray, sigma: np.ndarray, length: float,
@@ -128,7 +129,8 @@ def fit_frames(points: np.ndarray, good: np.ndarray, sigma: np.ndarray, length: 
     good = good.copy()
     rejected = 0
     if chords_only:
-        psi, coef, fitted, var, rejected = _fit_chains(points, good, sigma, basis, chord_penalty, passes + 1, chords)
+        psi, coef, fitted, var, use, rejected = _fit_chains(points, good, sigma, basis, chord_penalty, passes + 1,
+                                                            chords)
         # The chain's first point is the measured head point; the others carry its error and
         # the sum of the angle errors before them.
         snout = np.where(good[:, :1], points[:, 0], np.nan)
@@ -136,7 +138,7 @@ def fit_frames(points: np.ndarray, good: np.ndarray, sigma: np.ndarray, length: 
         variance = np.concatenate([np.ones((len(psi), 2)), var], axis=1)
         rms = np.sqrt(np.sum(np.where(good, dist, 0.0) ** 2, 1) / np.maximum(good.sum(1), 1))
         return FrameFit(psi=psi, coef=coef, snout=snout, rms=rms, good=good, fitted=fitted & good[:, 0],
-                        rejected=rejected, variance=variance)
+                        rejected=rejected, variance=variance, chords=use)
     for _ in range(passes + 1):
         # The chord fit only starts Gauss-Newton: a firm penalty keeps it tame where points are lost.
         psi, coef, fitted, _, _ = _fit_angles(points, good, sigma, basis, 1e-3)
@@ -253,13 +255,14 @@ def _fit_chains(points, good, sigma, basis: MidlineBasis, penalty: float, passes
     leave-one-out chord residual exceeds ``limit`` times the recording's robust angle noise
     (1.4826 × the median absolute residual, so the threshold follows the data), that chord is
     dropped and the frame refitted, ``passes`` times at most. Returns `_fit_angles`' first
-    four results and the number of chords dropped.
+    four results, the chords kept (T,K) and the number dropped.
     """
     use = good.copy() if chords is None else good & chords
     rejected = 0
     for n in range(passes + 1):
         psi, coef, fitted, var, loo = _fit_angles(points, good, sigma, basis, penalty, use)
         size = np.abs(np.where(fitted[:, None], loo, 0.0))
+        size[:, 0] = 0.0  # the head chord is the measured heading, which every other angle is from
         used = size[size > 0]
         if n == passes or used.size == 0:
             break
@@ -270,7 +273,7 @@ def _fit_chains(points, good, sigma, basis: MidlineBasis, penalty: float, passes
             break
         use[rows, worst[rows]] = False
         rejected += int(rows.size)
-    return psi, coef, fitted, var, rejected
+    return psi, coef, fitted, var, use, rejected
 
 
 def centreline(sigma: np.ndarray, length: float, basis: MidlineBasis, psi: np.ndarray,

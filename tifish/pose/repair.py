@@ -8,9 +8,10 @@
   larva makes in one frame) is not used;
 - `segments`: runs of usable frames, gaps of at most ``max_gap`` frames bridged; longer gaps
   split the recording;
-- `smooth_in_time`: the per-frame fit parameters smoothed in time by smoothing splines whose
-  penalty generalised cross-validation picks from the data's own noise, and predicted across
-  bridged gaps, so the midline is smooth in space and in time.
+- `smooth_in_time`: the per-frame fit parameters smoothed in time by smoothing splines (the
+  penalty from a bandwidth, or from generalised cross-validation) and predicted across bridged
+  gaps, so the midline is smooth in space and in time;
+- `smooth_chords`: the same for the angles of a chain (tail-angle tables) before their fit.
 """
 from __future__ import annotations
 
@@ -108,12 +109,14 @@ def segments(usable: np.ndarray, max_gap: int) -> list[tuple[int, int]]:
 def _bridge(col: np.ndarray, keep: np.ndarray, lags: int = 2) -> None:
     """Fill the interior gaps of ``col`` (N,) in place where not ``keep`` (see `smooth_in_time`).
 
-    Linear prediction, forward from the frames before the gap and backward from those after
-    it, cross-faded linearly (the gap interpolation of Janssen et al. 1986, for oscillating
-    signals such as a tail beat, where a cubic over the gap flattens the beat). The prediction
-    coefficients (``lags`` of them; two describe one damped oscillation exactly) are fitted by
-    least squares to the already smoothed runs of kept frames, where noise no longer biases them.
-    Gaps without ``lags`` kept frames on both sides keep the spline's values.
+    Two ways across a gap, and the data choose: a cubic spline through the frames on either
+    side (what a smoothing spline does), or linear prediction, forward from the frames before
+    the gap and backward from those after it, cross-faded linearly (the gap interpolation of
+    Janssen et al. 1986, for oscillations such as a tail beat, across which a cubic flattens the
+    beat). The prediction coefficients (``lags`` of them; two describe one damped oscillation
+    exactly) are fitted by least squares to the already smoothed runs of kept frames, where noise
+    no longer biases them. Each gap takes the way that better predicts windows of its length
+    cut from the kept frames (none to test: the spline's values stay).
     """
     runs = [(a, b) for a, b in segments(keep, 0) if b - a > lags]
     if not runs:
@@ -125,30 +128,53 @@ def _bridge(col: np.ndarray, keep: np.ndarray, lags: int = 2) -> None:
     back = np.linalg.lstsq(X[:, 1:], X[:, 0], rcond=None)[0]  # x_n from x_{n+1}..x_{n+lags}
     n = len(col)
     for a, b in segments(~keep, 0):
-        if a < lags or b + lags > n or not (keep[a - lags:a].all() and keep[b:b + lags].all()):
+        g = b - a
+        side = max(lags, g)
+        if a < side or b + side > n or not (keep[a - side:a].all() and keep[b:b + side].all()):
             continue
-        fwd = list(col[a - lags:a])
-        bwd = list(col[b:b + lags][::-1])
-        for _ in range(b - a):
-            fwd.append(float(np.dot(ahead, fwd[-lags:])))
-            bwd.append(float(np.dot(back[::-1], bwd[-lags:])))
-        w = (np.arange(b - a) + 1.0) / (b - a + 1.0)
-        col[a:b] = (1.0 - w) * np.array(fwd[lags:]) + w * np.array(bwd[lags:])[::-1]
+        tests = [c for c in range(side, n - g - side + 1, g) if keep[c - side:c + g + side].all()]
+        if not tests:
+            continue
+        miss = np.zeros(2)
+        for c in tests:
+            for m, guess in enumerate((_across_spline(col, c, c + g, side), _across_ar(col, c, c + g, ahead, back))):
+                miss[m] += np.sum((guess - col[c:c + g]) ** 2)
+        col[a:b] = _across_spline(col, a, b, side) if miss[0] <= miss[1] else _across_ar(col, a, b, ahead, back)
+
+
+def _across_spline(col: np.ndarray, a: int, b: int, side: int) -> np.ndarray:
+    """Values on [a, b) of the natural cubic spline through ``side`` frames on each side."""
+    from scipy.interpolate import CubicSpline
+
+    x = np.concatenate([np.arange(a - side, a), np.arange(b, b + side)])
+    return CubicSpline(x, col[x], bc_type="natural")(np.arange(a, b))
+
+
+def _across_ar(col: np.ndarray, a: int, b: int, ahead: np.ndarray, back: np.ndarray) -> np.ndarray:
+    """Values on [a, b) predicted forward and backward by linear prediction, cross-faded."""
+    lags = len(ahead)
+    fwd = list(col[a - lags:a])
+    bwd = list(col[b:b + lags][::-1])
+    for _ in range(b - a):
+        fwd.append(float(np.dot(ahead, fwd[-lags:])))
+        bwd.append(float(np.dot(back[::-1], bwd[-lags:])))
+    w = (np.arange(b - a) + 1.0) / (b - a + 1.0)
+    return (1.0 - w) * np.array(fwd[lags:]) + w * np.array(bwd[lags:])[::-1]
 
 
 def smooth_in_time(time: np.ndarray, values: np.ndarray, weight: np.ndarray,
-                   bandwidth: float | None = None) -> np.ndarray:
+                   bandwidth: float | str | None = "gcv") -> np.ndarray:
     """values (N,P) over one segment smoothed in time, each column by a cubic smoothing spline.
 
     time: (N,) s. weight: (N,) or (N,P), the inverse relative variance of each frame's value (0
-    where the frame is not to be trusted). Each column minimises
-    Σ w_n (v_n − f(t_n))² + λ ∫ f''² dt, with λ from generalised cross-validation
-    (Craven & Wahba 1979: the λ that best predicts each left-out frame from the others, so the
-    noise of the data sets the smoothing, not a fixed window) or, given ``bandwidth`` h (s),
-    λ = h⁴ / Δt (the spline's equivalent kernel spans about h for frames Δt apart). Untrusted
-    frames inside the segment are bridged by the spline; before the first and after the last
-    trusted frame the value is held; interior gaps are then predicted from the smoothed frames on
-    both sides (`_bridge`).
+    where the frame is not to be trusted). Each column minimises Σ w_n (v_n − f(t_n))² +
+    λ ∫ f''² dt (t in frames); on uniform frames that is the filter 1 / (1 + λ ω⁴), ω in rad
+    per frame. ``bandwidth`` h (s) sets λ = (h/Δt)⁴, so a wave of angular frequency ω keeps
+    1 / (1 + (ω h)⁴) of its amplitude; "gcv" (or None) lets generalised cross-validation
+    choose λ for each column (Craven & Wahba 1979: the λ that best predicts each left-out
+    frame from the others). Untrusted frames inside the segment are bridged by the spline,
+    then each interior gap by the better of two predictions (`_bridge`); before the first and
+    after the last trusted frame the value is held.
     """
     from scipy.interpolate import make_smoothing_spline
 
@@ -160,13 +186,46 @@ def smooth_in_time(time: np.ndarray, values: np.ndarray, weight: np.ndarray,
         keep = (w[:, j] > 0) & np.isfinite(out[:, j])
         if keep.sum() < 5:
             continue  # too few frames to smooth: leave the fits as they are
-        lam = None if bandwidth is None else (bandwidth / dt) ** 4
-        spline = make_smoothing_spline(t[keep], out[keep, j], w=w[keep, j], lam=lam)
-        inside = (t >= t[keep][0]) & (t <= t[keep][-1])
+        x, y, wk = t[keep], out[keep, j], w[keep, j]
+        lam = None if bandwidth in (None, "gcv") else (float(bandwidth) / dt) ** 4
+        spline = make_smoothing_spline(x, y, w=wk, lam=lam)
+        inside = (t >= x[0]) & (t <= x[-1])
         col = out[:, j]
         col[inside] = spline(t[inside])
-        col[t < t[keep][0]] = col[keep][0]
-        col[t > t[keep][-1]] = col[keep][-1]
+        col[t < x[0]] = col[keep][0]
+        col[t > x[-1]] = col[keep][-1]
         if (~keep).any():
             _bridge(col, keep)
     return out
+
+
+def smooth_chords(time: np.ndarray, points: np.ndarray, chords: np.ndarray,
+                  bandwidth: float | str | None = "gcv") -> tuple[np.ndarray, np.ndarray]:
+    """A chain of measured angles (T,K,2) smoothed in time before its midline is fitted.
+
+    Each chord's angle relative to the first (head) chord, where both were measured
+    (``chords`` (T,K), chord k from point k to k+1), is smoothed over the frames by
+    `smooth_in_time` (``bandwidth``) and bridged where it was not measured; the chain is
+    rebuilt from the first point and the head chord as they are, with each chord's median
+    length. Angle errors are independent from frame to frame but not along a chain (each point
+    carries those before it), so they are best averaged in time, where the midline fit can then
+    follow the shape with little spatial penalty. Returns the points and the chords now known
+    (T,K): all of a frame whose head chord was measured.
+    """
+    d = np.diff(points, axis=1)  # (T,K-1,2)
+    angle = np.arctan2(d[..., 1], d[..., 0])
+    head = chords[:, 0] & np.all(np.isfinite(points[:, :2]), axis=(1, 2))
+    rel = (angle - angle[:, :1] + np.pi) % (2 * np.pi) - np.pi
+    known = chords[:, :-1] & head[:, None] & np.isfinite(rel)
+    known[:, 0] = head
+    lengths = np.array([np.median(np.linalg.norm(d[known[:, k], k], axis=-1)) if known[:, k].any() else np.nan
+                        for k in range(d.shape[1])])
+    smooth = smooth_in_time(time, np.where(known, rel, 0.0), known.astype(float), bandwidth)
+    smooth[:, 0] = 0.0
+    steps = lengths[None, :, None] * np.stack([np.cos(angle[:, :1] + smooth), np.sin(angle[:, :1] + smooth)], -1)
+    out = np.concatenate([points[:, :1], points[:, :1] + np.cumsum(steps, axis=1)], axis=1)
+    ok = head & np.isfinite(out).all(axis=(1, 2))
+    out[~head] = np.nan
+    made = np.zeros(chords.shape, bool)
+    made[:, :-1] = ok[:, None] & known.any(axis=0)[None, :]
+    return out, made
