@@ -1,7 +1,7 @@
 """Swim bouts from tail activity (tifish.pose.bouts)."""
 import numpy as np
 
-from tifish.pose.bouts import find_bouts, tail_beat_frequency
+from tifish.pose.bouts import beat_bandwidth, find_bouts, tail_beat_frequency
 
 FPS = 648.0
 
@@ -35,3 +35,20 @@ def test_frequency_of_a_sine_and_too_few_crossings():
     t = np.arange(0, 0.2, 1 / FPS)
     assert abs(tail_beat_frequency(t, np.sin(2 * np.pi * 25.0 * t + 0.3)) - 25.0) < 0.2
     assert np.isnan(tail_beat_frequency(t[:40], np.sin(2 * np.pi * 5.0 * t[:40])))
+
+
+def test_beat_bandwidth_keeps_the_fastest_beat():
+    from tifish.pose.repair import smooth_in_time
+
+    t, a = _recording()
+    h = beat_bandwidth(t, a)
+    # Set by the 40 Hz bout, the faster one: a 40 Hz wave smoothed with it keeps 99 %.
+    wave = np.sin(2 * np.pi * 40.0 * t)
+    out = smooth_in_time(t, wave[:, None], np.ones(len(t)), bandwidth=h)[:, 0]
+    assert abs(np.max(np.abs(out[200:-200])) - 0.99) < 0.003
+    still = np.random.default_rng(1).normal(0, 0.005, 600)
+    assert beat_bandwidth(np.arange(600) / FPS, still) is None
+    # Swimming throughout (no rest to stand out from): the whole stretch's beat.
+    t = np.arange(300) / FPS
+    h = beat_bandwidth(t, 0.5 * np.sin(2 * np.pi * 25.0 * t))
+    assert abs(1.0 / (1.0 + (2 * np.pi * 25.0 * h) ** 4) - 0.99) < 1e-3

@@ -95,10 +95,13 @@ def find_bouts(time: np.ndarray, tail_angle: np.ndarray, threshold: float | None
     return bouts
 
 
-def beat_bandwidth(time: np.ndarray, tail_angle: np.ndarray, keep: float = 0.99) -> float | None:
+def beat_bandwidth(time: np.ndarray, tail_angle: np.ndarray, keep: float = 0.99,
+                   floor: float = 10.0) -> float | None:
     """Temporal smoothing bandwidth h (s) for `repair.smooth_in_time` that keeps ``keep`` of
-    the amplitude of the fastest tail beat found in the stretch (its bouts' frequencies, or the
-    whole stretch's when no bout is found): 1 / (1 + (2π f h)⁴) = keep. None without a beat.
+    the amplitude of the fastest tail beat among the stretch's bouts (the whole stretch's beat
+    when it swims throughout, its median tail activity above ``floor`` rad/s, so that no rest
+    stands out as bouts): 1 / (1 + (2π f h)⁴) = keep. None without a beat (a still stretch,
+    whose zero crossings are noise).
 
     Why not cross-validation alone: it picks the smoothing that best predicts the values, and
     on tracked data (648 frames/s, a 28 Hz beat) that leaves a frame-to-frame jitter of a few
@@ -107,10 +110,11 @@ def beat_bandwidth(time: np.ndarray, tail_angle: np.ndarray, keep: float = 0.99)
     changes faster is the tracker's noise, so the cut-off is put just above the beat.
     """
     bouts = find_bouts(time, tail_angle)
-    rates = [b.frequency for b in bouts if np.isfinite(b.frequency)]
-    if not rates:
+    rates = [b.frequency for b in bouts]
+    if not bouts and np.median(tail_activity(time, tail_angle)) > floor:
         rates = [tail_beat_frequency(time, tail_angle)]
-    f = max(rates)
-    if not np.isfinite(f) or f <= 0:
+    rates = [f for f in rates if np.isfinite(f) and f > 0]
+    if not rates:
         return None
+    f = max(rates)
     return float((1.0 / keep - 1.0) ** 0.25 / (2.0 * np.pi * f))
