@@ -42,13 +42,13 @@ def test_beat_bandwidth_keeps_the_fastest_beat():
 
     t, a = _recording()
     h = beat_bandwidth(t, a)
-    # Set by the 40 Hz bout, the faster one: a 40 Hz wave smoothed with it keeps 99 %.
+    # Set by the 40 Hz bout, the faster one: a 40 Hz wave smoothed with it keeps 99.7 %.
     wave = np.sin(2 * np.pi * 40.0 * t)
     out = smooth_in_time(t, wave[:, None], np.ones(len(t)), bandwidth=h)[:, 0]
-    assert abs(np.max(np.abs(out[200:-200])) - 0.99) < 0.003
+    assert abs(np.max(np.abs(out[200:-200])) - 0.997) < 0.002
     still = np.random.default_rng(1).normal(0, 0.005, 600)
     assert beat_bandwidth(np.arange(600) / FPS, still) is None
     # Swimming throughout (no rest to stand out from): the whole stretch's beat.
     t = np.arange(300) / FPS
     h = beat_bandwidth(t, 0.5 * np.sin(2 * np.pi * 25.0 * t))
-    assert abs(1.0 / (1.0 + (2 * np.pi * 25.0 * h) ** 4) - 0.99) < 1e-3
+    assert abs(1.0 / (1.0 + (2 * np.pi * 25.0 * h) ** 4) - 0.997) < 1e-4

@@ -34,7 +34,7 @@ def _frames(value: str | None):
 @click.option("--bouts", is_flag=True, help="Split into swim bouts: -o is then a folder (bout_NNN.h5, bouts.csv).")
 @click.option("--max-gap", type=float, default=0.02, show_default=True, help="Longest gap bridged, s.")
 @click.option("--smooth", type=float, default=None,
-              help="Temporal smoothing bandwidth, s (default: keeps 99 % of the fastest tail beat).")
+              help="Temporal smoothing bandwidth, s (default: keeps 99.7 % of the fastest tail beat).")
 @click.option("-o", "--output", required=True, type=click.Path(), help="Output seq.h5 (a folder with --bouts).")
 def import_(kind, file, fps, spine, min_likelihood, track_index, head_length, segment_length, scale, length,
             age_dpf, frames, bouts, max_gap, smooth, output) -> None:

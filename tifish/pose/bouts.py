@@ -95,7 +95,7 @@ def find_bouts(time: np.ndarray, tail_angle: np.ndarray, threshold: float | None
     return bouts
 
 
-def beat_bandwidth(time: np.ndarray, tail_angle: np.ndarray, keep: float = 0.99,
+def beat_bandwidth(time: np.ndarray, tail_angle: np.ndarray, keep: float = 0.997,
                    floor: float = 10.0) -> float | None:
     """Temporal smoothing bandwidth h (s) for `repair.smooth_in_time` that keeps ``keep`` of
     the amplitude of the fastest tail beat among the stretch's bouts (the whole stretch's beat
@@ -107,7 +107,9 @@ def beat_bandwidth(time: np.ndarray, tail_angle: np.ndarray, keep: float = 0.99,
     on tracked data (648 frames/s, a 28 Hz beat) that leaves a frame-to-frame jitter of a few
     per cent, which the beam's accelerations amplify by (π fps / 2π f)² ≈ 130 into stripes of
     M in time. A swimming larva's midline moves at the beat and its first harmonics; what
-    changes faster is the tracker's noise, so the cut-off is put just above the beat.
+    changes faster is the tracker's noise, so the cut-off is put just above the beat. ``keep``
+    was set on validation import-synthetic (steady swimmer, DeepLabCut, m_rel_diff: 0.99 gives
+    0.114, 0.995 0.097, 0.997 0.091; cross-validation alone 0.134).
     """
     bouts = find_bouts(time, tail_angle)
     rates = [b.frequency for b in bouts]

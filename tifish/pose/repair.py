@@ -106,7 +106,7 @@ def segments(usable: np.ndarray, max_gap: int) -> list[tuple[int, int]]:
     return [(int(a), int(b)) for a, b in zip(starts, stops)]
 
 
-def _bridge(col: np.ndarray, keep: np.ndarray, lags: int = 2) -> None:
+def _bridge(col: np.ndarray, keep: np.ndarray, lags: int = 2, tries: int = 12) -> None:
     """Fill the interior gaps of ``col`` (N,) in place where not ``keep`` (see `smooth_in_time`).
 
     Two ways across a gap, and the data choose: a cubic spline through the frames on either
@@ -115,8 +115,8 @@ def _bridge(col: np.ndarray, keep: np.ndarray, lags: int = 2) -> None:
     Janssen et al. 1986, for oscillations such as a tail beat, across which a cubic flattens the
     beat). The prediction coefficients (``lags`` of them; two describe one damped oscillation
     exactly) are fitted by least squares to the already smoothed runs of kept frames, where noise
-    no longer biases them. Each gap takes the way that better predicts windows of its length
-    cut from the kept frames (none to test: the spline's values stay).
+    no longer biases them. Each gap takes the way that better predicts the ``tries`` windows of
+    its length cut from the kept frames nearest to it (none to test: the spline's values stay).
     """
     runs = [(a, b) for a, b in segments(keep, 0) if b - a > lags]
     if not runs:
@@ -133,6 +133,7 @@ def _bridge(col: np.ndarray, keep: np.ndarray, lags: int = 2) -> None:
         if a < side or b + side > n or not (keep[a - side:a].all() and keep[b:b + side].all()):
             continue
         tests = [c for c in range(side, n - g - side + 1, g) if keep[c - side:c + g + side].all()]
+        tests = sorted(tests, key=lambda c: abs(c - a))[:tries]  # the nearest: the beat there
         if not tests:
             continue
         miss = np.zeros(2)
