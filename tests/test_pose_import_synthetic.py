@@ -27,7 +27,7 @@ def test_keypoints_lie_on_the_truth():
     assert np.all(seg <= truth.length / 13 + 1e-12) and np.all(seg > 0.98 * truth.length / 13)
 
 
-def test_quick_case_dlc_and_sleap_meet_the_issue():
+def test_quick_case_meets_the_issue_for_dlc_sleap_and_steady_angles():
     assert "import-synthetic" in available()
     out = run_case("import-synthetic", "quick")
     m = out["metrics"]
@@ -35,4 +35,7 @@ def test_quick_case_dlc_and_sleap_meet_the_issue():
         for case in ("steady", "fast_start"):
             for key in ("curvature_rms_rel", "heading_err_deg", "position_err_over_L"):
                 assert m[f"{key}_{fmt}_{case}"] <= REFERENCE[key], (key, fmt, case)
+    # The tail-angle table meets them on the steady swimmer (its fast start: 0.108, README).
+    for key in ("curvature_rms_rel", "heading_err_deg", "position_err_over_L"):
+        assert m[f"{key}_angles_steady"] <= REFERENCE[key], key
     assert out["passed"] == all(m[k] <= REFERENCE[k] for k in out["reference"])

@@ -99,3 +99,32 @@ def test_per_column_mask_bridges_only_that_column():
     spoilt[30:34, 1] = 99.0
     out = smooth_in_time(t, spoilt, mask)
     np.testing.assert_allclose(out, wave, atol=1e-4)
+
+
+def test_smooth_chords_averages_the_angles_in_time_and_fills_a_lost_one():
+    from tifish.pose.repair import smooth_chords
+
+    rng = np.random.default_rng(4)
+    T, K = 200, 8
+    t = np.arange(T) / 500.0
+    # A chain of K points, unit chords, a travelling wave of relative angles at 10 Hz (50 frames).
+    rel = 0.4 * np.sin(2 * np.pi * (10.0 * t[:, None] - np.arange(K - 1)[None, :] / 7.0))
+    rel[:, 0] = 0.0
+    heading = 0.3 + 0.1 * t[:, None]
+    def chain(r):
+        steps = np.stack([np.cos(heading + r), np.sin(heading + r)], -1)
+        return np.concatenate([np.zeros((T, 1, 2)), np.cumsum(steps, axis=1)], axis=1)
+    noisy = rel + rng.normal(0.0, 0.05, rel.shape) * (np.arange(K - 1) > 0)
+    chords = np.ones((T, K), bool)
+    chords[:, -1] = False
+    chords[100, 3] = False  # one lost angle
+    pts, made = smooth_chords(t, chain(noisy), chords, bandwidth=4e-3)
+    d = np.diff(pts, axis=1)
+    out = np.arctan2(d[..., 1], d[..., 0]) - heading
+    err = np.sqrt(np.mean((out[20:-20, 1:] - rel[20:-20, 1:]) ** 2))
+    # The spline filter keeps the wave (1 / (1 + (2π 10 Hz · 4 ms)⁴) = 0.996 of it) and, h being
+    # 2 frames, leaves ∫ dω / (1 + (hω)⁴)² / 2π = 3π / (4√2) / (2π · 2) = 0.13 of the noise's
+    # variance: 0.018 rad of the 0.05 rad.
+    assert err < 0.5 * 0.05
+    assert abs(out[100, 3] - rel[100, 3]) < 0.06 and made[100, :K - 1].all()
+    np.testing.assert_allclose(np.linalg.norm(d, axis=-1), 1.0, atol=1e-9)  # chords keep their lengths
