@@ -14,8 +14,10 @@ the chord), which is linear in (ψ, c): each chord gives one equation, weighted 
 least squares from the points and the fitted shape. This starts Gauss-Newton on the point
 positions themselves (independent point errors, the efficient estimator for DeepLabCut and
 SLEAP points); tail-angle tables keep the chord fit (their chained points' errors are not
-independent). A frame with a point far from its curve, or bending more than a larva can, loses
-the point with the largest leave-one-out residual and is refitted. Every frame is fitted at
+independent), fitting only the chords whose angle was measured and dropping, frame by frame,
+the angle with the largest leave-one-out residual while it is far above the recording's
+angle noise (`_fit_chains`). A frame with a point far from its curve, or bending more than a
+larva can, loses the point with the largest leave-one-out residual and is refitted. Every frame is fitted at
 once (batched normal equations; a small second-difference penalty on c keeps frames with few
 points well posed, and the variances of (p, ψ, c) say which parameters the points leave loose).
 """
@@ -123,8 +125,10 @@ def fit_frames(points: np.ndarray, good: np.ndarray, sigma: np.ndarray, length: 
     frame whose |κ| ℓ exceeds ``max_curvature`` somewhere. iterations: Gauss-Newton steps on
     the point positions after the chord fit. chords_only: the chord fit alone (penalty
     ``chord_penalty``) and the snout at the first point, for chains of measured angles
-    (tail-angle tables) whose point errors are not independent; chords: (T,K) the measured
-    chords of such chains (from each point to the next), default all whose points are kept.
+    (tail-angle tables) whose point errors are not independent, with up to ``passes`` + 1
+    outlying angles dropped per frame (a displaced point spoils two); chords: (T,K) the
+    measured chords of such chains (from each point to the next), default all whose points
+    are kept.
     """
     good = good.copy()
     rejected = 0
