@@ -93,3 +93,30 @@ def find_bouts(time: np.ndarray, tail_angle: np.ndarray, threshold: float | None
                           duration=float(time[b - 1] - time[a]),
                           frequency=tail_beat_frequency(time[a:b], tail_angle[a:b])))
     return bouts
+
+
+def beat_bandwidth(time: np.ndarray, tail_angle: np.ndarray, keep: float = 0.997,
+                   floor: float = 10.0) -> float | None:
+    """Temporal smoothing bandwidth h (s) for `repair.smooth_in_time` that keeps ``keep`` of
+    the amplitude of the fastest tail beat among the stretch's bouts (the whole stretch's beat
+    when it swims throughout, its median tail activity above ``floor`` rad/s, so that no rest
+    stands out as bouts): 1 / (1 + (2π f h)⁴) = keep. None without a beat (a still stretch,
+    whose zero crossings are noise).
+
+    Why not cross-validation alone: it picks the smoothing that best predicts the values, and
+    on tracked data (648 frames/s, a 28 Hz beat) that leaves a frame-to-frame jitter of a few
+    per cent, which the beam's accelerations amplify by (π fps / 2π f)² ≈ 130 into stripes of
+    M in time. A swimming larva's midline moves at the beat and its first harmonics; what
+    changes faster is the tracker's noise, so the cut-off is put just above the beat. ``keep``
+    was set on validation import-synthetic (steady swimmer, DeepLabCut, m_rel_diff: 0.99 gives
+    0.114, 0.995 0.097, 0.997 0.091; cross-validation alone 0.134).
+    """
+    bouts = find_bouts(time, tail_angle)
+    rates = [b.frequency for b in bouts]
+    if not bouts and np.median(tail_activity(time, tail_angle)) > floor:
+        rates = [tail_beat_frequency(time, tail_angle)]
+    rates = [f for f in rates if np.isfinite(f) and f > 0]
+    if not rates:
+        return None
+    f = max(rates)
+    return float((1.0 / keep - 1.0) ** 0.25 / (2.0 * np.pi * f))

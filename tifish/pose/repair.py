@@ -8,9 +8,10 @@
   larva makes in one frame) is not used;
 - `segments`: runs of usable frames, gaps of at most ``max_gap`` frames bridged; longer gaps
   split the recording;
-- `bridge_and_smooth`: the per-frame fit parameters smoothed in time by a Savitzky-Golay
-  filter (local cubic fit over ``window`` frames) and interpolated across bridged gaps (cubic
-  spline through the smoothed usable frames), so the midline is smooth in space and in time.
+- `smooth_in_time`: the per-frame fit parameters smoothed in time by smoothing splines (the
+  penalty from a bandwidth, or from generalised cross-validation) and predicted across bridged
+  gaps, so the midline is smooth in space and in time;
+- `smooth_chords`: the same for the angles of a chain (tail-angle tables) before their fit.
 """
 from __future__ import annotations
 
@@ -105,81 +106,127 @@ def segments(usable: np.ndarray, max_gap: int) -> list[tuple[int, int]]:
     return [(int(a), int(b)) for a, b in zip(starts, stops)]
 
 
-def savgol_window(fps: float, smooth_time: float, order: int = 3) -> int:
-    """Odd Savitzky-Golay window (frames) spanning about ``smooth_time`` (s), at least order + 2."""
-    n = int(round(smooth_time * fps))
-    n = max(n, order + 2)
-    return n if n % 2 == 1 else n + 1
+def _bridge(col: np.ndarray, keep: np.ndarray, lags: int = 2, tries: int = 12) -> None:
+    """Fill the interior gaps of ``col`` (N,) in place where not ``keep`` (see `smooth_in_time`).
 
-
-def bridge_and_smooth(values: np.ndarray, usable: np.ndarray, window: int,
-                      order: int = 3) -> np.ndarray:
-    """values (N,P) over one segment, with ``usable`` (N,) or (N,P) marking the frames (per
-    column) to trust.
-
-    Each run of usable frames is smoothed by a Savitzky-Golay filter of ``window`` frames (a
-    shorter odd window on short runs); each other frame is filled by a cubic fitted by least
-    squares to the usable frames on both sides, within ``window`` frames of the gap's edges
-    (the noise then averages over both sides, where a spline through the edge values would
-    carry their noise into the gap). Beyond the first or last usable frame the value is held.
+    Two ways across a gap, and the data choose: a cubic spline through the frames on either
+    side (what a smoothing spline does), or linear prediction, forward from the frames before
+    the gap and backward from those after it, cross-faded linearly (the gap interpolation of
+    Janssen et al. 1986, for oscillations such as a tail beat, across which a cubic flattens the
+    beat). The prediction coefficients (``lags`` of them; two describe one damped oscillation
+    exactly) are fitted by least squares to the already smoothed runs of kept frames, where noise
+    no longer biases them. Each gap takes the way that better predicts the ``tries`` windows of
+    its length cut from the kept frames nearest to it (none to test: the spline's values stay).
     """
-    from scipy.signal import savgol_filter
+    runs = [(a, b) for a, b in segments(keep, 0) if b - a > lags]
+    if not runs:
+        return
+    X = np.concatenate([np.lib.stride_tricks.sliding_window_view(col[a:b], lags + 1) for a, b in runs])
+    if X.shape[0] < 2 * lags:
+        return
+    ahead = np.linalg.lstsq(X[:, :-1], X[:, -1], rcond=None)[0]  # x_n from x_{n-lags}..x_{n-1}
+    back = np.linalg.lstsq(X[:, 1:], X[:, 0], rcond=None)[0]  # x_n from x_{n+1}..x_{n+lags}
+    n = len(col)
+    for a, b in segments(~keep, 0):
+        g = b - a
+        side = max(lags, g)
+        if a < side or b + side > n or not (keep[a - side:a].all() and keep[b:b + side].all()):
+            continue
+        tests = [c for c in range(side, n - g - side + 1, g) if keep[c - side:c + g + side].all()]
+        tests = sorted(tests, key=lambda c: abs(c - a))[:tries]  # the nearest: the beat there
+        if not tests:
+            continue
+        miss = np.zeros(2)
+        for c in tests:
+            for m, guess in enumerate((_across_spline(col, c, c + g, side), _across_ar(col, c, c + g, ahead, back))):
+                miss[m] += np.sum((guess - col[c:c + g]) ** 2)
+        col[a:b] = _across_spline(col, a, b, side) if miss[0] <= miss[1] else _across_ar(col, a, b, ahead, back)
+
+
+def _across_spline(col: np.ndarray, a: int, b: int, side: int) -> np.ndarray:
+    """Values on [a, b) of the natural cubic spline through ``side`` frames on each side."""
+    from scipy.interpolate import CubicSpline
+
+    x = np.concatenate([np.arange(a - side, a), np.arange(b, b + side)])
+    return CubicSpline(x, col[x], bc_type="natural")(np.arange(a, b))
+
+
+def _across_ar(col: np.ndarray, a: int, b: int, ahead: np.ndarray, back: np.ndarray) -> np.ndarray:
+    """Values on [a, b) predicted forward and backward by linear prediction, cross-faded."""
+    lags = len(ahead)
+    fwd = list(col[a - lags:a])
+    bwd = list(col[b:b + lags][::-1])
+    for _ in range(b - a):
+        fwd.append(float(np.dot(ahead, fwd[-lags:])))
+        bwd.append(float(np.dot(back[::-1], bwd[-lags:])))
+    w = (np.arange(b - a) + 1.0) / (b - a + 1.0)
+    return (1.0 - w) * np.array(fwd[lags:]) + w * np.array(bwd[lags:])[::-1]
+
+
+def smooth_in_time(time: np.ndarray, values: np.ndarray, weight: np.ndarray,
+                   bandwidth: float | str | None = "gcv") -> np.ndarray:
+    """values (N,P) over one segment smoothed in time, each column by a cubic smoothing spline.
+
+    time: (N,) s. weight: (N,) or (N,P), the inverse relative variance of each frame's value (0
+    where the frame is not to be trusted). Each column minimises Σ w_n (v_n − f(t_n))² +
+    λ ∫ f''² dt (t in frames); on uniform frames that is the filter 1 / (1 + λ ω⁴), ω in rad
+    per frame. ``bandwidth`` h (s) sets λ = (h/Δt)⁴, so a wave of angular frequency ω keeps
+    1 / (1 + (ω h)⁴) of its amplitude; "gcv" (or None) lets generalised cross-validation
+    choose λ for each column (Craven & Wahba 1979: the λ that best predicts each left-out
+    frame from the others). Untrusted frames inside the segment are bridged by the spline,
+    then each interior gap by the better of two predictions (`_bridge`); before the first and
+    after the last trusted frame the value is held.
+    """
+    from scipy.interpolate import make_smoothing_spline
 
     out = np.array(values, dtype=float)
-    mask = np.broadcast_to(usable.reshape(len(out), -1), out.shape) & np.isfinite(out)
-    t = np.arange(out.shape[0])
+    w = np.broadcast_to(np.asarray(weight, float).reshape(len(out), -1), out.shape)
+    dt = float(np.median(np.diff(time))) if len(time) > 1 else 1.0
+    t = (np.asarray(time, float) - time[0]) / dt  # in frames: GCV's search is then well scaled
     for j in range(out.shape[1]):
-        col, keep = out[:, j], mask[:, j]
-        for a, b in segments(keep, 0):
-            n = b - a
-            w = min(window, n if n % 2 == 1 else n - 1)
-            if w > order:
-                col[a:b] = savgol_filter(col[a:b], w, order, mode="interp")
+        keep = (w[:, j] > 0) & np.isfinite(out[:, j])
+        if keep.sum() < 5:
+            continue  # too few frames to smooth: leave the fits as they are
+        x, y, wk = t[keep], out[keep, j], w[keep, j]
+        lam = None if bandwidth in (None, "gcv") else (float(bandwidth) / dt) ** 4
+        spline = make_smoothing_spline(x, y, w=wk, lam=lam)
+        inside = (t >= x[0]) & (t <= x[-1])
+        col = out[:, j]
+        col[inside] = spline(t[inside])
+        col[t < x[0]] = col[keep][0]
+        col[t > x[-1]] = col[keep][-1]
         if (~keep).any():
-            _bridge(t, col, keep, window, order)
-            # Once more over the whole column: the bridge's joins carry kinks that the beam's
-            # accelerations (second time derivatives) would see.
-            n = len(col)
-            w = min(window, n if n % 2 == 1 else n - 1)
-            if w > order:
-                col[:] = savgol_filter(col, w, order, mode="interp")
+            _bridge(col, keep)
     return out
 
 
-def _bridge(t: np.ndarray, col: np.ndarray, keep: np.ndarray, window: int, order: int,
-            lags: int = 6) -> None:
-    """Fill ``col`` (N,) in place where not ``keep`` (see `bridge_and_smooth`).
+def smooth_chords(time: np.ndarray, points: np.ndarray, chords: np.ndarray,
+                  bandwidth: float | str | None = "gcv") -> tuple[np.ndarray, np.ndarray]:
+    """A chain of measured angles (T,K,2) smoothed in time before its midline is fitted.
 
-    Interior gaps: linear prediction, forward from the frames before the gap and backward from
-    those after it, cross-faded linearly (the gap interpolation of Janssen et al. 1986, for
-    oscillating signals such as a tail beat, where a polynomial over the gap cannot follow the
-    wave). The prediction coefficients (``lags`` of them) are fitted by least squares to every
-    run of usable frames in the segment. Gaps at either end hold the nearest usable value.
+    Each chord's angle relative to the first (head) chord, where both were measured
+    (``chords`` (T,K), chord k from point k to k+1), is smoothed over the frames by
+    `smooth_in_time` (``bandwidth``) and bridged where it was not measured; the chain is
+    rebuilt from the first point and the head chord as they are, with each chord's median
+    length. Angle errors are independent from frame to frame but not along a chain (each point
+    carries those before it), so they are best averaged in time, where the midline fit can then
+    follow the shape with little spatial penalty. Returns the points and the chords now known
+    (T,K): all of a frame whose head chord was measured.
     """
-    runs = [(a, b) for a, b in segments(keep, 0) if b - a > lags]
-    ar = None
-    if runs:
-        rows = [np.lib.stride_tricks.sliding_window_view(col[a:b], lags + 1) for a, b in runs]
-        X = np.concatenate(rows)
-        if X.shape[0] >= 2 * lags:
-            ar = np.linalg.lstsq(X[:, :-1], X[:, -1], rcond=None)[0]  # x_n from x_{n-lags}..x_{n-1}
-            back = np.linalg.lstsq(X[:, 1:], X[:, 0], rcond=None)[0]  # x_n from x_{n+1}..x_{n+lags}
-    for a, b in segments(~keep, 0):
-        if a == 0 and b == len(t):
-            continue  # nothing trusted in this column: leave the fits as they are
-        if a == 0 or b == len(t):
-            col[a:b] = col[b] if a == 0 else col[a - 1]
-            continue
-        if ar is None or a < lags or b + lags > len(t) or not (keep[a - lags:a].all() and keep[b:b + lags].all()):
-            col[a:b] = np.interp(t[a:b], t[keep], col[keep])
-            continue
-        fwd = list(col[a - lags:a])
-        for _ in range(b - a):
-            fwd.append(float(np.dot(ar, fwd[-lags:])))
-        bwd = list(col[b:b + lags][::-1])
-        for _ in range(b - a):
-            bwd.append(float(np.dot(back[::-1], bwd[-lags:])))
-        f = np.array(fwd[lags:])
-        g = np.array(bwd[lags:])[::-1]
-        w = (np.arange(b - a) + 1.0) / (b - a + 1.0)
-        col[a:b] = (1.0 - w) * f + w * g
+    d = np.diff(points, axis=1)  # (T,K-1,2)
+    angle = np.arctan2(d[..., 1], d[..., 0])
+    head = chords[:, 0] & np.all(np.isfinite(points[:, :2]), axis=(1, 2))
+    rel = (angle - angle[:, :1] + np.pi) % (2 * np.pi) - np.pi
+    known = chords[:, :-1] & head[:, None] & np.isfinite(rel)
+    known[:, 0] = head
+    lengths = np.array([np.median(np.linalg.norm(d[known[:, k], k], axis=-1)) if known[:, k].any() else np.nan
+                        for k in range(d.shape[1])])
+    smooth = smooth_in_time(time, np.where(known, rel, 0.0), known.astype(float), bandwidth)
+    smooth[:, 0] = 0.0
+    steps = lengths[None, :, None] * np.stack([np.cos(angle[:, :1] + smooth), np.sin(angle[:, :1] + smooth)], -1)
+    out = np.concatenate([points[:, :1], points[:, :1] + np.cumsum(steps, axis=1)], axis=1)
+    ok = head & np.isfinite(out).all(axis=(1, 2))
+    out[~head] = np.nan
+    made = np.zeros(chords.shape, bool)
+    made[:, :-1] = ok[:, None] & known.any(axis=0)[None, :]
+    return out, made
