@@ -118,6 +118,13 @@ def simulate(sequence_path: str | os.PathLike, output_path: str | os.PathLike | 
                          f"{cfg.levels} levels) is not built yet; use a one-level preset")
     swum = None
     if free:
+        t_end = seq.time[0] + (seq.duration if cfg.duration is None else cfg.duration)
+        inside = seq.time[seq.time <= t_end + 1e-12]
+        covered = inside.size + int(inside[-1] < t_end - 1e-9)   # as swum_sequence counts
+        if covered < 6:
+            raise InputError("config", "[simulation].duration",
+                             f"{cfg.duration} s covers {covered} frames of {sequence_path}; the "
+                             "swum sequence needs at least 6")
         swum = Path(swum_path) if swum_path is not None else out.with_name(
             out.name.removesuffix(".h5").removesuffix(".results") + ".free.h5")
         _check_output(swum)
