@@ -21,9 +21,18 @@ def seq_file(tmp_path, sequence):
     return p
 
 
-def test_paper_preset_refused_with_reason(seq_file):
-    with pytest.raises(InputError, match="refined"):
-        prepare(seq_file, None, "paper", None, None)
+def test_refined_presets_are_accepted_and_bad_levels_refused(seq_file, tmp_path):
+    from tifish.run.simulate import simulate
+
+    _, cfg, _ = prepare(seq_file, None, "paper", None, None)
+    assert cfg.levels == 4 and cfg.refine_ratio == 4 and cfg.finest_cell == 15.1e-6
+    with pytest.raises(InputError, match="refine_ratio"):
+        prepare(seq_file, None, "ci", None, {"refine_ratio": 3, "levels": 2})
+    with pytest.raises(InputError, match="levels"):
+        prepare(seq_file, None, "ci", None, {"levels": 0})
+    # free swimming runs on one grid only, refused before any work
+    with pytest.raises(InputError, match="refined grids"):
+        simulate(seq_file, tmp_path / "r.h5", preset="refined", free=True, quiet=True)
 
 
 def test_unknown_preset(seq_file):
