@@ -214,7 +214,7 @@ def simulate(sequence_path: str | os.PathLike, output_path: str | os.PathLike | 
     if ckpt.exists():
         ckpt.unlink()
     return {"output": str(out), "frames": int(len(data["time"])), "steps": int(run.steps),
-            "wall_s": float(run.wall_s), "cells": int(np.prod(run.domain.shape)),
+            "wall_s": float(run.wall_s), "cells": int(np.sum(data["grid/cells"][-1])),
             "arch": attrs["arch"], "key": key, "status": "ran" if saved is None else "resumed",
             **summary}
 
@@ -284,7 +284,7 @@ def _finished(out: Path, key: str) -> dict | None:
         return None
     return {"output": str(out), "frames": int(len(res["time"])), "steps": int(attrs.get("steps", 0)),
             "wall_s": float(attrs.get("wall_s", 0.0)),
-            "cells": int(res["grid/cells"][0, 0]), "arch": str(attrs.get("arch", "")),
+            "cells": int(np.sum(res["grid/cells"][0])), "arch": str(attrs.get("arch", "")),
             "key": key, "status": "already done"}
 
 
