@@ -56,6 +56,7 @@ def restore(flow, saved: dict) -> None:
                                    "precision")
     for k, arr in arrays.items():
         arr.from_numpy(saved[f"a:{k}"])
+    flow.synchronised = False
     flow.slot = int(saved["n:slot"])
     flow.time = float(saved["n:time"])
     flow.step_count = int(saved["n:step_count"])

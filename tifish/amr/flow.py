@@ -104,6 +104,7 @@ class AMRFlow:
         self.step_count = 0
         self.dt_prev: float | None = None
         self.forcings: list = []
+        self.synchronised = False        # ghosts and covered faces match the own faces
         self.last_iterations = 0
         self.profile = False             # time the phases (with a sync around each)
         self.timings: dict = defaultdict(float)
@@ -135,13 +136,14 @@ class AMRFlow:
     def predict(self, dt: float) -> None:
         """u ← u* on every level (AB2 convection-diffusion, lagged pressure gradient)."""
         with self._phase("ghosts"):
-            self.synchronise_velocity()
+            self.ensure_synchronised()       # the last projection left it so, as a rule
             self.poisson.synchronise(self.p)
         first = self.dt_prev is None
         ratio = 0.0 if first else dt / self.dt_prev
         new = 1 - self.slot
         with self._phase("momentum"):
             self._momentum(dt, ratio, new)
+            self.synchronised = False
         self.slot = new
 
     def _momentum(self, dt: float, ratio: float, new: int) -> None:
@@ -195,6 +197,13 @@ class AMRFlow:
             self.synchronise_velocity()
 
     # --- composite-grid operations -----------------------------------------------------
+    def ensure_synchronised(self) -> None:
+        """`synchronise_velocity` unless nothing changed the faces since the last one (a
+        step's projection ends with one; whoever writes the face arrays directly sets
+        ``synchronised = False``)."""
+        if not self.synchronised:
+            self.synchronise_velocity()
+
     def synchronise_velocity(self) -> None:
         """Coarse faces under finer levels ← the mean of their fine faces (finest first),
         then every level's ghost and duplicate faces (coarsest first)."""
@@ -209,6 +218,7 @@ class AMRFlow:
                 if not t.empty:
                     parent = self.levels[l - 1].u[c] if l else lf.u[c]
                     t.fill(lf.u[c], parent, 1.0)
+        self.synchronised = True
 
     def divergence(self, out: list) -> None:
         """out = ∇·u on every level's interior cells (after `synchronise_velocity`, the

@@ -73,6 +73,7 @@ class FinestPatch:
             KP.gather(f, u[c], self.faces[c])
 
     def scatter_velocity(self) -> None:
+        self.flow.synchronised = False
         u = self.flow.levels[self.level].u
         for c, f in enumerate((self.grid.u, self.grid.v, self.grid.w)):
             KP.scatter(f, u[c], self.faces[c])
@@ -82,7 +83,7 @@ class FinestPatch:
 
     def gather(self) -> None:
         """Velocity and pressure of the finest level into the box (after a step)."""
-        self.flow.synchronise_velocity()
+        self.flow.ensure_synchronised()
         self.gather_velocity()
         self.gather_pressure()
 
