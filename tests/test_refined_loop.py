@@ -17,7 +17,7 @@ def _runs(**extra):
 
     tifish.init(arch="cpu", precision="f64", quiet=True)
     kin = BodyKinematics(steady_swimmer(cycles=0.5, stations=41))
-    common = dict(cells_per_length=20.0, margin=1.0, duration=0.001, **extra)
+    common = dict(cells_per_length=20.0, margin=1.0, duration=0.0005, **extra)
     refined = RefinedFlowRun(kin, load_preset("ci", None, levels=2, refine_ratio=2, **common))
     uniform = FlowRun(kin, load_preset("ci", None, **common))
     return refined, uniform
