@@ -134,14 +134,14 @@ def test_divergence_and_correction_exact_for_polynomials(mods):
     A = np.array([[0.3, 1.0, -2.0], [0.5, -1.1, 0.7], [0.2, 0.4, 2.5]])
     vel = [g.face_points(a) @ A[a] for a in range(3)]
     g.set_velocity(*vel)
-    b = ti.ndarray(ti.f64, shape=SHAPE)
-    stats = ti.ndarray(ti.f64, shape=3)
+    b = ti.field(ti.f64, shape=SHAPE)
+    stats = ti.field(ti.f64, shape=3)
     stencil.divergence(g.u, g.v, g.w, b, H, stats)
     np.testing.assert_allclose(b.to_numpy() / H ** 2, np.trace(A), rtol=1e-12)
     assert abs(stats.to_numpy()[0] - np.trace(A) * H ** 2 * np.prod(SHAPE)) < 1e-9
     X = g.cell_points()
     psi_np = 0.5 * X[..., 0] ** 2 - X[..., 1] * X[..., 2] + 3 * X[..., 2]
-    psi = ti.ndarray(ti.f64, shape=SHAPE)
+    psi = ti.field(ti.f64, shape=SHAPE)
     psi.from_numpy(psi_np)
     g.p.fill(0)
     stencil.correct(g.u, g.v, g.w, g.p, psi, 1.0 / H, 2.0, bnd.code())

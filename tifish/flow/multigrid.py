@@ -25,8 +25,7 @@ from tifish.kernels.threads import LIGHT, one_thread
 
 
 class Multigrid:
-    """A x = b on ``shape`` cells (A = h² ∇², 7-point), x = ``self.x[0]``, b = ``self.b[0]``
-    (Taichi ndarrays of the level shapes ``self.shapes``).
+    """A x = b on ``shape`` cells (A = h² ∇², 7-point), x = ``self.x[0]``, b = ``self.b[0]``.
 
     dtype: ti.f32/ti.f64. periodic: per-axis flags (else homogeneous Neumann).
     pre, post: Gauss-Seidel sweeps (each a red and a black half sweep) per level.
@@ -40,11 +39,10 @@ class Multigrid:
         while all(n % 2 == 0 and n >= 4 for n in shapes[-1]):
             shapes.append(tuple(n // 2 for n in shapes[-1]))
         self.shapes = shapes
-        # ndarrays, not fields: the kernels then compile once, not once per level and solver
-        self.x = [ti.ndarray(dtype, shape=s) for s in shapes]
-        self.b = [ti.ndarray(dtype, shape=s) for s in shapes]
-        self.r = ti.ndarray(dtype, shape=shapes[0])     # scratch (diagnostics)
-        self._stats = ti.ndarray(ti.f64, shape=3)
+        self.x = [ti.field(dtype, shape=s) for s in shapes]
+        self.b = [ti.field(dtype, shape=s) for s in shapes]
+        self.r = ti.field(dtype, shape=shapes[0])     # scratch (diagnostics)
+        self._stats = ti.field(ti.f64, shape=3)
         if math.prod(shapes[-1]) > 4096:
             warnings.warn(f"multigrid: coarsest level {shapes[-1]} is large (grid {shapes[0]} "
                           "halves only while every side is even and ≥ 4); the serial coarse "
@@ -77,7 +75,7 @@ class Multigrid:
 
     @property
     def stats(self):
-        """float64 ndarray (3,) that fused kernels fill with Σ and Σ² of a cell field (and [2]:
+        """float64 field (3,) that fused kernels fill with Σ and Σ² of a cell field (and [2]:
         a kernel-specific third sum)."""
         return self._stats
 
@@ -132,7 +130,7 @@ class Multigrid:
         Returns (cycles, ‖r‖)."""
         if mean is None:
             poisson.field_stats(self.b[0], self._stats)
-            mean = readback.read3(self._stats)[0] / math.prod(self.shapes[0])
+            mean = float(self._stats[0]) / math.prod(self.shapes[0])
         res = math.inf if min_cycles > 0 else self.residual_norm()
         cycles = 0
         while cycles < max_cycles and (res > target or cycles < min_cycles):

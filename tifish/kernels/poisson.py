@@ -4,21 +4,11 @@ Per axis the condition is periodic or homogeneous Neumann (the missing neighbour
 given as bit flags ``per`` (bit a set: axis a periodic), a compile-time template argument.
 Equations are scaled by h² on every level, so the operator has no h: the coarse right-hand
 side is 4 × (mean of the 8 children's residuals) = ½ Σ children.
-
-The level arrays are Taichi ndarrays, their shapes run-time values: each kernel compiles once
-per precision, ``per`` and ``serial`` (whether its loop runs on one thread, decided by the
-caller from the shape, `threads.one_thread`), not once per level and per solver as with
-fields (Taichi specialises a kernel on every distinct field passed as a template argument;
-from an empty cache each instance costs a compile of a second or more).
 """
-
-import math
 
 import taichi as ti
 
 from tifish.kernels.threads import LIGHT, one_thread
-
-nd = ti.types.ndarray()
 
 
 @ti.func
@@ -28,15 +18,13 @@ def nb_sum(x: ti.template(), per: ti.template(), safe: ti.template(), i, j, k):
     cnt = 0
     I = ti.Vector([i, j, k])
     for a in ti.static(range(3)):
-        n = x.shape[a]
-        e = ti.static([1 if d == a else 0 for d in range(3)])
-        if ti.static(not safe):
-            # interior cells: at least 3 cells along every axis
-            s += x[I - ti.Vector(e)] + x[I + ti.Vector(e)]
-            cnt += 2
-        elif ti.static((per >> a) & 1):
-            # a periodic axis of one cell has no neighbours (the cell itself is dropped)
-            if n > 1:
+        n = ti.static(x.shape[a])
+        if ti.static(n > 1 or (per >> a) & 1 == 0):
+            e = ti.static([1 if d == a else 0 for d in range(3)])
+            if ti.static(not safe):
+                s += x[I - ti.Vector(e)] + x[I + ti.Vector(e)]
+                cnt += 2
+            elif ti.static((per >> a) & 1):
                 m = I[a] - 1
                 p = I[a] + 1
                 if m < 0:
@@ -49,17 +37,17 @@ def nb_sum(x: ti.template(), per: ti.template(), safe: ti.template(), i, j, k):
                 Jp[a] = p
                 s += x[Jm] + x[Jp]
                 cnt += 2
-        else:
-            if I[a] > 0:
-                Jm = I
-                Jm[a] = I[a] - 1
-                s += x[Jm]
-                cnt += 1
-            if I[a] < n - 1:
-                Jp = I
-                Jp[a] = I[a] + 1
-                s += x[Jp]
-                cnt += 1
+            else:
+                if I[a] > 0:
+                    Jm = I
+                    Jm[a] = I[a] - 1
+                    s += x[Jm]
+                    cnt += 1
+                if I[a] < n - 1:
+                    Jp = I
+                    Jp[a] = I[a] + 1
+                    s += x[Jp]
+                    cnt += 1
     return s, cnt
 
 
@@ -68,6 +56,14 @@ def apply_at(x: ti.template(), per: ti.template(), safe: ti.template(), i, j, k)
     """(A x)(i, j, k); ``safe``: (i, j, k) may touch a side."""
     s, cnt = nb_sum(x, per, safe, i, j, k)
     return s - cnt * x[i, j, k]
+
+
+@ti.func
+def row_split(n: ti.template()):
+    """k ranges [0, 1) guarded, [1, n-1) direct, [n-1, n) guarded (degenerate for n < 3)."""
+    a = ti.static(min(1, n))
+    b = ti.static(max(a, n - 1))
+    return a, b
 
 
 @ti.func
@@ -87,9 +83,9 @@ def _smooth(x: ti.template(), b: ti.template(), color, per: ti.template(), shift
     Speed: interior rows run a branch-free loop over their cells of this colour (stride 2 in
     k, multiply by 1/6); only the first and last cell of a row and the rows on the sides take
     the guarded path (about 7 % faster than testing every cell, measured A/B at 128³ float32)."""
-    nx, ny, nz = x.shape[0], x.shape[1], x.shape[2]
+    nx, ny, nz = ti.static(x.shape[0], x.shape[1], x.shape[2])
     sixth = 1.0 / 6.0
-    ti.loop_config(serialize=serial)
+    ti.loop_config(serialize=ti.static(serial or one_thread(nx * ny * nz // 2, LIGHT)))
     for i in range(nx):
         for j in range(ny):
             par = (i + j + color) & 1
@@ -118,7 +114,8 @@ def _smooth(x: ti.template(), b: ti.template(), color, per: ti.template(), shift
 def _restrict(x: ti.template(), b: ti.template(), bc: ti.template(), xc: ti.template(),
               per: ti.template(), shift, serial: ti.template()):
     """bc = ½ Σ over the 8 children of (b - shift - A x); xc = 0 (the coarse initial guess)."""
-    ti.loop_config(serialize=serial)
+    nx, ny, nz = ti.static(x.shape[0], x.shape[1], x.shape[2])
+    ti.loop_config(serialize=ti.static(serial or one_thread(nx * ny * nz, 2 * LIGHT)))
     for I in range(bc.shape[0]):
         for J in range(bc.shape[1]):
             for K in range(bc.shape[2]):
@@ -144,7 +141,7 @@ def _restrict(x: ti.template(), b: ti.template(), bc: ti.template(), xc: ti.temp
 
 
 @ti.func
-def coarse_nb(n, periodic: ti.template(), m):
+def coarse_nb(n: ti.template(), periodic: ti.template(), m):
     """Coarse index m (one past either end at most) wrapped when periodic, clamped otherwise
     (Neumann: the mirror image of a boundary cell is the cell itself)."""
     out = m
@@ -163,9 +160,9 @@ def _prolong(xc: ti.template(), x: ti.template(), per: ti.template(), serial: ti
     per coarse K, q(K) = 9 xc[I0,J0,K] + 3 (xc[I1,J0,K] + xc[I0,J1,K]) + xc[I1,J1,K]; the fine
     pair k = 2K, 2K+1 is then (3 q(K) + q(K∓1)) / 64. A window of three q slides along K, so
     each coarse value is read once per row (about twice as fast as 8 reads per fine cell)."""
-    cx, cy, cz = xc.shape[0], xc.shape[1], xc.shape[2]
+    cx, cy, cz = ti.static(xc.shape[0], xc.shape[1], xc.shape[2])
     per_z = ti.static((per >> 2) & 1)
-    ti.loop_config(serialize=serial)
+    ti.loop_config(serialize=ti.static(serial or one_thread(x.shape, LIGHT)))
     for i in range(x.shape[0]):
         I0 = i // 2
         I1 = coarse_nb(cx, (per >> 0) & 1, I0 + 2 * (i % 2) - 1)
@@ -187,11 +184,13 @@ def _prolong(xc: ti.template(), x: ti.template(), per: ti.template(), serial: ti
 
 
 @ti.kernel
-def _residual_stats(x: nd, b: nd, per: ti.template(), out: nd, serial: ti.template()):
+def residual_stats(x: ti.template(), b: ti.template(), per: ti.template(),
+                   out: ti.template()):
+    """out[0] = Σ r, out[1] = Σ r² with r = b - A x (float64 accumulators)."""
     out[0] = 0.0
     out[1] = 0.0
-    nx, ny, nz = x.shape[0], x.shape[1], x.shape[2]
-    ti.loop_config(serialize=serial)
+    nx, ny, nz = ti.static(x.shape[0], x.shape[1], x.shape[2])
+    ti.loop_config(serialize=ti.static(one_thread(nx * ny * nz, LIGHT)))
     for i in range(nx):
         s1 = ti.cast(0.0, ti.f64)
         s2 = ti.cast(0.0, ti.f64)
@@ -214,18 +213,20 @@ def _residual_stats(x: nd, b: nd, per: ti.template(), out: nd, serial: ti.templa
         out[1] += s2
 
 
-def residual_stats(x, b, per: int, out) -> None:
-    """out[0] = Σ r, out[1] = Σ r² with r = b - A x (float64 accumulators)."""
-    _residual_stats(x, b, per, out, one_thread(x.shape, LIGHT))
-
-
 @ti.kernel
-def _residual_stats_color(x: nd, b: nd, color: ti.i32, per: ti.template(), out: nd,
-                          serial: ti.template()):
+def residual_stats_color(x: ti.template(), b: ti.template(), color: ti.i32,
+                         per: ti.template(), out: ti.template()):
+    """out[0] = Σ r, out[1] = Σ r² over the cells with (i+j+k) % 2 == color only.
+
+    Right after a Gauss-Seidel half sweep of the other colour, those cells satisfy their
+    equations (each was solved for with its neighbours, all of this colour, which no later
+    update touched), so their residual is zero up to rounding and the sums over this colour
+    are the sums over the grid at half the cost. Needs every periodic axis of even length
+    (else a wrapped neighbour has the same colour); the caller checks."""
     out[0] = 0.0
     out[1] = 0.0
-    nx, ny, nz = x.shape[0], x.shape[1], x.shape[2]
-    ti.loop_config(serialize=serial)
+    nx, ny, nz = ti.static(x.shape[0], x.shape[1], x.shape[2])
+    ti.loop_config(serialize=ti.static(one_thread(nx * ny * nz // 2, LIGHT)))
     for i in range(nx):
         s1 = ti.cast(0.0, ti.f64)
         s2 = ti.cast(0.0, ti.f64)
@@ -264,22 +265,12 @@ def _residual_stats_color(x: nd, b: nd, color: ti.i32, per: ti.template(), out: 
         out[1] += s2
 
 
-def residual_stats_color(x, b, color: int, per: int, out) -> None:
-    """out[0] = Σ r, out[1] = Σ r² over the cells with (i+j+k) % 2 == color only.
-
-    Right after a Gauss-Seidel half sweep of the other colour, those cells satisfy their
-    equations (each was solved for with its neighbours, all of this colour, which no later
-    update touched), so their residual is zero up to rounding and the sums over this colour
-    are the sums over the grid at half the cost. Needs every periodic axis of even length
-    (else a wrapped neighbour has the same colour); the caller checks."""
-    _residual_stats_color(x, b, color, per, out, one_thread(math.prod(x.shape) // 2, LIGHT))
-
-
 @ti.kernel
-def _field_stats(b: nd, out: nd, serial: ti.template()):
+def field_stats(b: ti.template(), out: ti.template()):
+    """out[0] = Σ b, out[1] = Σ b² (float64 per row of cells)."""
     out[0] = 0.0
     out[1] = 0.0
-    ti.loop_config(serialize=serial)
+    ti.loop_config(serialize=ti.static(one_thread(b.shape, LIGHT / 2)))
     for i in range(b.shape[0]):
         s1 = ti.cast(0.0, ti.f64)
         s2 = ti.cast(0.0, ti.f64)
@@ -293,11 +284,6 @@ def _field_stats(b: nd, out: nd, serial: ti.template()):
             s2 += ti.cast(t2, ti.f64)
         out[0] += s1
         out[1] += s2
-
-
-def field_stats(b, out) -> None:
-    """out[0] = Σ b, out[1] = Σ b² (float64 per row of cells)."""
-    _field_stats(b, out, one_thread(b.shape, LIGHT / 2))
 
 
 @ti.func
@@ -335,47 +321,35 @@ def _coarse(x: ti.template(), b: ti.template(), per: ti.template(), sweeps, sing
 
 
 @ti.kernel
-def _smooth_k(x: nd, b: nd, color: ti.i32, per: ti.template(), shift: float,
-              serial: ti.template()):
-    _smooth(x, b, color, per, shift, serial)
-
-
-def smooth(x, b, color: int, per: int, shift: float) -> None:
+def smooth(x: ti.template(), b: ti.template(), color: ti.i32, per: ti.template(),
+           shift: float):
     """One red-black Gauss-Seidel half sweep (`_smooth`)."""
-    _smooth_k(x, b, color, per, shift, one_thread(math.prod(x.shape) // 2, LIGHT))
+    _smooth(x, b, color, per, shift, False)
 
 
 @ti.kernel
-def _restrict_k(x: nd, b: nd, bc: nd, xc: nd, per: ti.template(), shift: float,
-                serial: ti.template()):
-    _restrict(x, b, bc, xc, per, shift, serial)
-
-
-def restrict_residual(x, b, bc, xc, per: int, shift: float) -> None:
+def restrict_residual(x: ti.template(), b: ti.template(), bc: ti.template(),
+                      xc: ti.template(), per: ti.template(), shift: float):
     """bc = ½ Σ children (b - shift - A x), xc = 0 (`_restrict`)."""
-    _restrict_k(x, b, bc, xc, per, shift, one_thread(math.prod(x.shape), 2 * LIGHT))
+    _restrict(x, b, bc, xc, per, shift, False)
 
 
 @ti.kernel
-def _prolong_k(xc: nd, x: nd, per: ti.template(), serial: ti.template()):
-    _prolong(xc, x, per, serial)
-
-
-def prolong_add(xc, x, per: int) -> None:
+def prolong_add(xc: ti.template(), x: ti.template(), per: ti.template()):
     """x += trilinear interpolation of the coarse correction (`_prolong`)."""
-    _prolong_k(xc, x, per, one_thread(x.shape, LIGHT))
+    _prolong(xc, x, per, False)
 
 
 @ti.kernel
-def coarse_solve(x: nd, b: nd, per: ti.template(), sweeps: ti.i32, singular: ti.i32,
-                 nx: ti.i32, ny: ti.i32, nz: ti.i32):
+def coarse_solve(x: ti.template(), b: ti.template(), per: ti.template(), sweeps: ti.i32,
+                 singular: ti.i32, nx: ti.i32, ny: ti.i32, nz: ti.i32):
     """Serial Gauss-Seidel on the coarsest level (`_coarse`); nx, ny, nz: x.shape."""
     _coarse(x, b, per, sweeps, singular, nx, ny, nz)
 
 
 @ti.kernel
-def descend(x: nd, b: nd, bc: nd, xc: nd, per: ti.template(), shift: float,
-            half_sweeps: ti.i32):
+def descend(x: ti.template(), b: ti.template(), bc: ti.template(), xc: ti.template(),
+            per: ti.template(), shift: float, half_sweeps: ti.i32):
     """The down leg of a V-cycle on a level that runs on one thread (`threads.one_thread`):
     ``half_sweeps`` red-black half sweeps (red first), then the restriction, in one launch.
 
@@ -389,7 +363,8 @@ def descend(x: nd, b: nd, bc: nd, xc: nd, per: ti.template(), shift: float,
 
 
 @ti.kernel
-def ascend(xc: nd, x: nd, b: nd, per: ti.template(), shift: float, half_sweeps: ti.i32):
+def ascend(xc: ti.template(), x: ti.template(), b: ti.template(), per: ti.template(),
+           shift: float, half_sweeps: ti.i32):
     """The up leg on a one-thread level: prolongation, then ``half_sweeps`` half sweeps."""
     _prolong(xc, x, per, True)
     ti.loop_config(serialize=True)

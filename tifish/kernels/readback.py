@@ -27,16 +27,10 @@ def _read3(out: ti.template()) -> ti.types.vector(3, ti.f64):
                       ti.cast(out[2], ti.f64)])
 
 
-@ti.kernel
-def _read3_array(out: ti.types.ndarray()) -> ti.types.vector(3, ti.f64):
-    return ti.Vector([ti.cast(out[0], ti.f64), ti.cast(out[1], ti.f64),
-                      ti.cast(out[2], ti.f64)])
-
-
 def read3(out) -> tuple[float, float, float]:
-    """The first three entries of a small field (or ndarray) of sums, as floats.
+    """The first three entries of a small field of sums, as floats.
 
     One serial launch that returns them (``field.to_numpy()`` runs a parallel copy kernel,
     which costs about 0.1 ms on the CPU backend, once or twice in every time step)."""
-    a, b, c = (_read3_array if isinstance(out, ti.Ndarray) else _read3)(out)
+    a, b, c = _read3(out)
     return float(a), float(b), float(c)

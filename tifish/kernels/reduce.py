@@ -11,9 +11,9 @@ def _scratch():
 
 
 @ti.kernel
-def _max_abs(a: ti.types.ndarray(), out: ti.template(), serial: ti.template()):
+def _max_abs(a: ti.template(), out: ti.template()):
     out[0] = 0.0
-    ti.loop_config(serialize=serial)
+    ti.loop_config(serialize=ti.static(one_thread(a.shape, LIGHT / 2)))
     for i in range(a.shape[0]):
         m = a[0, 0, 0] * 0.0
         for j, k in ti.ndrange(a.shape[1], a.shape[2]):
@@ -22,9 +22,9 @@ def _max_abs(a: ti.types.ndarray(), out: ti.template(), serial: ti.template()):
 
 
 def max_abs(a) -> float:
-    """max |a| over a 3-D ndarray."""
+    """max |a| over a field."""
     out = _scratch()
-    _max_abs(a, out, one_thread(a.shape, LIGHT / 2))
+    _max_abs(a, out)
     return float(out[0])
 
 

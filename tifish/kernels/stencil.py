@@ -212,27 +212,26 @@ def balance_outflow(u, v, w, bc: int) -> None:
 
 
 @ti.kernel
-def divergence(u: ti.template(), v: ti.template(), w: ti.template(), b: ti.types.ndarray(),
-               h: float, out: ti.types.ndarray()):
+def divergence(u: ti.template(), v: ti.template(), w: ti.template(), b: ti.template(),
+               h: float, out: ti.template()):
     """b = h² ∇·u at the cell centres (m²/s); out[0] = Σ b, out[1] = Σ b², out[2] = Σ over
-    the cells of u² + v² + w² on their lower faces (float64): the velocity scale.
-    b: (nx, ny, nz) and out: (3,) ndarrays (the multigrid's, `flow.multigrid`)."""
+    the cells of u² + v² + w² on their lower faces (float64): the velocity scale."""
     out[0] = 0.0
     out[1] = 0.0
     out[2] = 0.0
-    nx, ny, nz = ti.static(u.shape[0] - 1, u.shape[1], u.shape[2])
-    ti.loop_config(serialize=ti.static(one_thread(nx * ny * nz, 2 * LIGHT)))
-    for i in range(nx):
+    ti.loop_config(serialize=ti.static(one_thread(b.shape[0] * b.shape[1] * b.shape[2],
+                                                  2 * LIGHT)))
+    for i in range(b.shape[0]):
         s1 = ti.cast(0.0, ti.f64)
         s2 = ti.cast(0.0, ti.f64)
         s3 = ti.cast(0.0, ti.f64)
-        for j in range(ny):
+        for j in range(b.shape[1]):
             # sums of one row in the field precision, rows in float64 (the float64 cast and
             # add per cell cost more than the divergence itself)
             t1 = b[0, 0, 0] * 0.0
             t2 = b[0, 0, 0] * 0.0
             t3 = b[0, 0, 0] * 0.0
-            for k in range(nz):
+            for k in range(b.shape[2]):
                 d = h * (u[i + 1, j, k] - u[i, j, k] + v[i, j + 1, k] - v[i, j, k]
                          + w[i, j, k + 1] - w[i, j, k])
                 b[i, j, k] = d
@@ -250,7 +249,7 @@ def divergence(u: ti.template(), v: ti.template(), w: ti.template(), b: ti.types
 
 @ti.kernel
 def correct(u: ti.template(), v: ti.template(), w: ti.template(), p: ti.template(),
-            psi: ti.types.ndarray(), inv_h: float, rho_dt: float, bc: ti.template()):
+            psi: ti.template(), inv_h: float, rho_dt: float, bc: ti.template()):
     """u -= ∇ψ on the faces the momentum equation updates (boundary faces keep their values;
     on periodic axes face 0 is corrected across the wrap and the last face copies it);
     p += ρ/dt ψ (rho_dt = ρ/dt, kg/m³/s).

@@ -21,7 +21,7 @@ import numpy as np
 #: Attributes never walked: other objects' state (saved by their owners) or unbounded logs.
 SKIP = {"forcings", "history"}
 
-#: Tags of an entry: Taichi field (or Taichi ndarray), NumPy array, number, None.
+#: Tags of an entry: Taichi field, NumPy array, number, None.
 FIELD, ARRAY, NUMBER, NONE = "f", "n", "s", "z"
 
 
@@ -45,7 +45,7 @@ def _walk(obj, prefix: str, out: dict, seen: set, depth: int):
         key = f"{prefix}{name}"
         if value is None:
             out[key] = None  # e.g. no previous step yet: an entry all the same
-        elif isinstance(value, (ti.Field, ti.Ndarray)):
+        elif isinstance(value, ti.Field):
             out[key] = value
         elif isinstance(value, np.ndarray):
             out[key] = value
@@ -76,8 +76,8 @@ def _tag(value) -> str:
 
     if value is None:
         return NONE
-    if isinstance(value, (ti.Field, ti.Ndarray)):
-        return FIELD     # a Taichi ndarray (the multigrid's levels) is saved the same way
+    if isinstance(value, ti.Field):
+        return FIELD
     return ARRAY if isinstance(value, np.ndarray) else NUMBER
 
 
@@ -158,10 +158,6 @@ def _layout(value) -> tuple[tuple, np.dtype]:
         if isinstance(value, ti.MatrixField):
             shape += (value.n,) if value.ndim == 1 else (value.n, value.m)
         return shape, np.dtype(to_numpy_type(value.dtype))
-    if isinstance(value, ti.Ndarray):
-        from taichi.lang.util import to_numpy_type
-
-        return tuple(value.shape), np.dtype(to_numpy_type(value.dtype))
     return tuple(value.shape), value.dtype
 
 
