@@ -4,6 +4,12 @@ Per axis the condition is periodic or homogeneous Neumann (the missing neighbour
 given as bit flags ``per`` (bit a set: axis a periodic), a compile-time template argument.
 Equations are scaled by h² on every level, so the operator has no h: the coarse right-hand
 side is 4 × (mean of the 8 children's residuals) = ½ Σ children.
+
+Why fields (compile-time shapes), although Taichi then compiles each kernel once per level and
+per solver (every distinct field is its own instance): the same kernels on ndarrays (run-time
+shapes, one instance per precision) measured a V-cycle of 24.6 instead of 13.2 ns/cell of CPU
+time at 128³ float32 (26 -> 45 at 32³; the bench box's step 49 -> 67 ns/cell), and their
+results differed in the last bit (LLVM's fast-math reassociation follows the known shapes).
 """
 
 import taichi as ti
