@@ -9,13 +9,19 @@ ti = pytest.importorskip("taichi")
 
 
 def test_timer_records_each_instance_once():
+    from taichi.lang.kernel_impl import Kernel
+
     tifish.init(arch="cpu", precision="f64", quiet=True)
+    # under `bench compile suite` the timer is already installed: leave it so (removing it
+    # here stopped the suite's records at this test)
+    already = bool(getattr(Kernel, "_tifish_timed", False))
     bench_compile.install_timer()
     bench_compile.install_timer()             # a second install wraps nothing twice
     try:
         _launch_twice_on_two_fields()
     finally:
-        bench_compile.uninstall_timer()
+        if not already:
+            bench_compile.uninstall_timer()
 
 
 def _launch_twice_on_two_fields():
