@@ -38,6 +38,18 @@ def test_the_body_on_the_finest_level_gives_the_uniform_runs_loads():
         assert np.abs(a[key] - b[key]).max() < 1e-3 * scale, key
     cells = a["grid/cells"][0]
     assert len(cells) == 2 and cells.sum() * 4 < b["grid/cells"][0, 0]
+    # a skin that reaches past the finest level stops the run instead of reading zeros
+    import dataclasses
+
+    from tifish.amr.patch import SupportError
+
+    skin = refined.stress.skin
+    surface = skin.surface
+    extent = refined.patch.grid.h * np.asarray(refined.patch.grid.shape)
+    skin.surface = lambda t: dataclasses.replace(surface(t), centres=surface(t).centres
+                                                 + np.array([extent[0], 0.0, 0.0]))
+    with pytest.raises(SupportError, match="skin stress samples"):
+        refined._sample(refined.time)
 
 
 def test_a_refined_level_that_reaches_the_walls_is_refused():

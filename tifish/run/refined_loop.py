@@ -29,6 +29,9 @@ from tifish.run.loop import FlowRun
 #: boundary's Roma support (1.5), the skin offset (1.33), the traction's interpolation
 #: stencil (2) and one cell of slack.
 FINEST_PAD = 6
+#: Cells of the traction's interpolation stencil checked around each skin sample (its
+#: velocity gradients reach one cell beyond a trilinear stencil's two).
+STRESS_STENCIL = 4
 
 
 def swept_box(kin, t_start: float, t_end: float) -> tuple[np.ndarray, np.ndarray]:
@@ -106,6 +109,13 @@ class RefinedFlowRun(FlowRun):
 
     # --- the flow's hooks --------------------------------------------------------------
     def _sample(self, t: float) -> None:
+        from tifish.amr.patch import SupportError
+
+        centres = self.stress.skin.surface(t).centres
+        bad = self.patch.violations(centres, STRESS_STENCIL)
+        if bad:
+            raise SupportError(f"{bad} of {len(centres)} skin stress samples at t = "
+                               f"{t * 1e3:.3f} ms reach outside the finest level")
         self.patch.gather()
         super()._sample(t)
 
