@@ -14,7 +14,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.linalg import splu
 
-from tifish.amr.ghosts import build_ghost_table
+from tifish.amr.ghosts import build_ghost_table, row_entries
 from tifish.amr.layout import LevelLayout
 
 
@@ -45,7 +45,7 @@ class DirectBottom:
                     raise ValueError("a neighbour of the bottom level is neither a cell nor "
                                      "a ghost row")
                 count = t.ptr[r + 1] - t.ptr[r]
-                entries = np.concatenate([np.arange(t.ptr[k], t.ptr[k + 1]) for k in r])
+                entries = row_entries(t.ptr, r)
                 rows.append(np.repeat(ghost, count))
                 cols.append(pos[t.src[entries]])
                 vals.append(t.weight[entries])

@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import taichi as ti
 
-from tifish.amr.ghosts import GhostTable
+from tifish.amr.ghosts import GhostTable, row_entries
 from tifish.amr.layout import LevelLayout
 from tifish.amr.transfer import RefluxTable
 
@@ -46,8 +46,7 @@ class DeviceGhosts:
         self.copy_src = index_array(t.src[first[one]])
         self.copy_weight = real_array(t.weight[first[one]], dtype)
         keep = np.nonzero(~one)[0]
-        ent = (np.concatenate([np.arange(t.ptr[k], t.ptr[k + 1]) for k in keep])
-               if len(keep) else np.zeros(0, dtype=np.int64))
+        ent = row_entries(t.ptr, keep)
         self.n_rows = len(keep)
         self.empty = t.n_rows == 0
         self.rows = index_array(t.rows[keep])

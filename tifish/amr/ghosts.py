@@ -50,6 +50,16 @@ class GhostTable:
         return len(self.rows)
 
 
+def row_entries(ptr: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    """Entry indices of CSR ``rows`` (in order), without a Python loop over rows."""
+    rows = np.asarray(rows, dtype=np.int64)
+    start, count = ptr[rows], ptr[rows + 1] - ptr[rows]
+    if not len(rows) or not count.sum():
+        return np.zeros(0, dtype=np.int64)
+    first = np.repeat(start - np.concatenate([[0], np.cumsum(count)[:-1]]), count)
+    return first + np.arange(count.sum())
+
+
 def quadratic_weights(xi: np.ndarray) -> np.ndarray:
     """Lagrange weights (…, 3) at offsets ``xi`` of the nodes -1, 0, 1."""
     xi = np.asarray(xi, dtype=np.float64)
@@ -211,8 +221,7 @@ def split_by_colour(table: GhostTable, level: LevelLayout) -> tuple[GhostTable, 
     for keep in (~odd, odd):
         idx = np.nonzero(keep)[0]
         count = (table.ptr[1:] - table.ptr[:-1])[idx]
-        ent = (np.concatenate([np.arange(table.ptr[k], table.ptr[k + 1]) for k in idx])
-               if len(idx) else np.zeros(0, dtype=np.int64))
+        ent = row_entries(table.ptr, idx)
         out.append(GhostTable(table.rows[idx], np.concatenate([[0], np.cumsum(count)]),
                               table.src[ent], table.from_parent[ent], table.weight[ent]))
     return out[0], out[1]

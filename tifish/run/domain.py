@@ -30,15 +30,21 @@ def round_cells(n: float) -> int:
     return int(step * np.ceil(n / step))
 
 
+def swept_box(kin, t_start: float, t_end: float) -> tuple[np.ndarray, np.ndarray]:
+    """Bounding box (lo, hi) (m) of the body over [t_start, t_end]: the centreline's box
+    grown by half the largest width or height."""
+    times = np.linspace(t_start, t_end, max(2, int(np.ceil((t_end - t_start) / 2.5e-4)) + 1))
+    centre = kin.centreline_world(times).reshape(-1, 3)
+    half = 0.5 * max(float(np.max(kin.morphology.width)), float(np.max(kin.morphology.height)))
+    return centre.min(axis=0) - half, centre.max(axis=0) + half
+
+
 def motion_domain(kin, h: float, margin: float, t_end: float | None = None) -> Domain:
     """Bounding box of the body over the whole motion plus ``margin`` (m) on every side."""
     t0 = float(kin.seq.time[0])
     t1 = float(kin.seq.time[-1] if t_end is None else t_end)
-    times = np.linspace(t0, t1, max(2, int(np.ceil((t1 - t0) / 2.5e-4)) + 1))
-    centre = kin.centreline_world(times)
-    half = 0.5 * max(float(np.max(kin.morphology.width)), float(np.max(kin.morphology.height)))
-    lo = centre.reshape(-1, 3).min(axis=0) - half - margin
-    hi = centre.reshape(-1, 3).max(axis=0) + half + margin
+    lo, hi = swept_box(kin, t0, t1)
+    lo, hi = lo - margin, hi + margin
     shape = tuple(round_cells((hi[a] - lo[a]) / h) for a in range(3))
     extent = np.asarray(shape) * h
     origin = 0.5 * (lo + hi) - 0.5 * extent

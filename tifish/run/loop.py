@@ -268,9 +268,13 @@ class FlowRun:
                          total_force=self.frames["total_force"][-1],
                          moment_mid=moment_mid)
 
+    def _vorticity_grid(self):
+        """The dense grid the live view's vorticity slice is taken from."""
+        return self.solver.grid
+
     def midplane_vorticity(self, t: float) -> np.ndarray:
         """|ω| (1/s) on the horizontal grid plane through the body's centre of mass, (ny, nx)."""
-        g = self.solver.grid
+        g = self._vorticity_grid()
         u, v, w = g.velocity_numpy()
         h = g.h
         k = int(np.clip(round((self.kin.com_position(t)[2] - g.origin[2]) / h - 0.5), 1, g.shape[2] - 2))

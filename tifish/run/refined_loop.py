@@ -22,7 +22,7 @@ import numpy as np
 
 from tifish.amr.face_ghosts import touches_side
 from tifish.errors import InputError
-from tifish.run.domain import Domain, motion_domain
+from tifish.run.domain import Domain, motion_domain, swept_box
 from tifish.run.loop import FlowRun
 
 #: Finest cells between the swept body and the edge of the finest level: the immersed
@@ -32,15 +32,6 @@ FINEST_PAD = 6
 #: Cells of the traction's interpolation stencil checked around each skin sample (its
 #: velocity gradients reach one cell beyond a trilinear stencil's two).
 STRESS_STENCIL = 4
-
-
-def swept_box(kin, t_start: float, t_end: float) -> tuple[np.ndarray, np.ndarray]:
-    """Bounding box (lo, hi) (m) of the body over [t_start, t_end]: the centreline's box
-    grown by half the largest width or height."""
-    times = np.linspace(t_start, t_end, max(2, int(np.ceil((t_end - t_start) / 2.5e-4)) + 1))
-    centre = kin.centreline_world(times).reshape(-1, 3)
-    half = 0.5 * max(float(np.max(kin.morphology.width)), float(np.max(kin.morphology.height)))
-    return centre.min(axis=0) - half, centre.max(axis=0) + half
 
 
 def motion_hierarchy(kin, cfg, t_start: float, t_end: float, block: int = 8):
@@ -135,13 +126,6 @@ class RefinedFlowRun(FlowRun):
         data["grid/cells"] = np.tile(np.asarray(active, dtype=np.int64), (n, 1))
         return data
 
-    def midplane_vorticity(self, t: float) -> np.ndarray:
-        """|ω| (1/s) on the finest level's box, horizontal plane through the centre of mass."""
+    def _vorticity_grid(self):
         self.patch.gather()
-        g = self.patch.grid
-        u, v, _ = g.velocity_numpy()
-        k = int(np.clip(round((self.kin.com_position(t)[2] - g.origin[2]) / g.h - 0.5), 1,
-                        g.shape[2] - 2))
-        uc = 0.5 * (u[1:, :, k] + u[:-1, :, k])
-        vc = 0.5 * (v[:, 1:, k] + v[:, :-1, k])
-        return np.abs(np.gradient(vc, g.h, axis=0) - np.gradient(uc, g.h, axis=1)).T
+        return self.patch.grid
