@@ -60,11 +60,13 @@ class LevelFlow:
 class AMRFlow:
     """Projection solver on ``hierarchy`` (periodic). density: kg/m³; viscosity: Pa s;
     tolerance: the composite Poisson solve's relative residual, or, with ``velocity_scale``
-    U (m/s), the uniform solver's criterion: rms(h_f ∇·u) ≤ tolerance · U."""
+    U (m/s), the uniform solver's criterion: rms(h_f ∇·u) ≤ tolerance · U. reuse: the flow
+    of a hierarchy with the same level 0 (a regrid, `tifish.amr.regrid`), whose level-0
+    solver parts and side faces are taken over."""
 
     def __init__(self, hierarchy: Hierarchy, dtype, density: float, viscosity: float,
                  tolerance: float = 1e-10, velocity_scale: float | None = None,
-                 boundary: Boundary | None = None):
+                 boundary: Boundary | None = None, reuse: "AMRFlow | None" = None):
         self.boundary = boundary or Boundary.periodic()
         if tuple(self.boundary.periodic_axes()) != tuple(hierarchy.periodic):
             raise ValueError("the boundary's periodic axes differ from the hierarchy's")
@@ -80,7 +82,8 @@ class AMRFlow:
         self.nu = float(viscosity) / self.density
         self.tolerance = float(tolerance)
         self.velocity_scale = velocity_scale
-        self.poisson = CompositePoisson(hierarchy, dtype)
+        self.poisson = CompositePoisson(hierarchy, dtype,
+                                        reuse=reuse.poisson if reuse is not None else None)
         self.levels = [LevelFlow(lay, dtype) for lay in hierarchy.levels]
         r = hierarchy.refine_ratio
         reads = [np.zeros(0, dtype=np.int64)] * 3
@@ -94,7 +97,8 @@ class AMRFlow:
                 if l:
                     pf, cf = face_restriction_table(lf.layout, parent, r, c)
                     lf.restrict[c] = (device.index_array(pf), device.index_array(cf))
-        self.sides = SideFaces(hierarchy.levels[0], sides, inflow, dtype)
+        self.sides = (reuse.sides if reuse is not None
+                      else SideFaces(hierarchy.levels[0], sides, inflow, dtype))
         self.conv_speed = FlowSolver._convective_speed(self)
         self.p = self.poisson.new_vector()
         self.psi = self.poisson.new_vector()

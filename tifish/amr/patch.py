@@ -38,33 +38,46 @@ class FinestPatch:
 
     def __init__(self, flow, lo=None, hi=None, margin: int = 3):
         from tifish.flow.grid import Grid
-        self.flow = flow
         lay = flow.hier.finest
-        self.level = len(flow.hier.levels) - 1
         if lo is None or hi is None:
             lo = lay.blocks.min(0) * lay.block - margin
             hi = (lay.blocks.max(0) + 1) * lay.block + margin
+        shape = tuple(int(v) for v in np.asarray(hi) - np.asarray(lo))
+        self.grid = Grid(shape, lay.h, flow.hier.origin + np.asarray(lo) * lay.h)
+        self.absent = [ti.field(self.grid.dtype, shape=self.grid.face_shape(c))
+                       for c in range(3)]
+        self._probe = None
+        self.bind(flow, lo)
+
+    def bind(self, flow, lo) -> None:
+        """Put the box (its shape kept, so the body's compiled kernels and fields are reused)
+        at finest cell ``lo`` of ``flow`` (after a regrid: the new flow and finest level)."""
+        self.flow = flow
+        lay = flow.hier.finest
+        self.level = len(flow.hier.levels) - 1
         self.lo = np.asarray(lo, dtype=np.int64)
-        self.hi = np.asarray(hi, dtype=np.int64)
-        shape = tuple(int(v) for v in self.hi - self.lo)
-        self.grid = Grid(shape, lay.h, flow.hier.origin + self.lo * lay.h)
-        self.faces, self.absent = [], []
+        self.hi = self.lo + np.asarray(self.grid.shape)
+        self.grid.origin = flow.hier.origin + self.lo * lay.h
+        self.faces = []
         for c in range(3):
             fs = self.grid.face_shape(c)
             I = np.stack(np.meshgrid(*[np.arange(n) for n in fs], indexing="ij"), -1)
             flat = canonical_face(lay, (I + self.lo).reshape(-1, 3), c).reshape(fs)
             self.faces.append(device.index_array(flat))
-            miss = ti.field(self.grid.dtype, shape=fs)
-            miss.from_numpy((flat < 0).astype(np.float32 if self.grid.dtype == ti.f32
-                                              else np.float64))
-            self.absent.append(miss)
+            self.absent[c].from_numpy((flat < 0).astype(
+                np.float32 if self.grid.dtype == ti.f32 else np.float64))
+        shape = self.grid.shape
         I = np.stack(np.meshgrid(*[np.arange(n) for n in shape], indexing="ij"), -1)
         G = (I + self.lo).reshape(-1, 3)
         inside = np.all((G >= 0) & (G < np.asarray(lay.cells)), axis=1)
         cells = np.full(len(G), -1, dtype=np.int64)
         cells[inside] = lay.locate(lay.wrap(G[inside]))
         self.cells = device.index_array(cells.reshape(shape))
-        self._probe = None
+
+    def holds(self, points: np.ndarray, margin: int) -> bool:
+        """Whether every point (P, 3) m lies at least ``margin`` cells inside the box."""
+        s = (np.asarray(points).reshape(-1, 3) - self.grid.origin) / self.grid.h
+        return bool(np.all((s >= margin) & (s <= np.asarray(self.grid.shape) - margin)))
 
     # --- copies ------------------------------------------------------------------------
     def gather_velocity(self) -> None:

@@ -65,9 +65,12 @@ class _MGLevel:
 class CompositePoisson:
     """∇²φ = b on the composite grid of ``hierarchy`` (walls: zero normal derivative).
 
-    dtype: ti.f32/ti.f64. pre, post: Gauss-Seidel sweeps of the V-cycle per level."""
+    dtype: ti.f32/ti.f64. pre, post: Gauss-Seidel sweeps of the V-cycle per level. reuse: the
+    solver of a hierarchy with the same level 0 (a regrid): its level-0 tables, the uniform
+    chain below and the bottom solver (its factorisation) are taken over, not rebuilt."""
 
-    def __init__(self, hierarchy: Hierarchy, dtype, pre: int = 2, post: int = 2):
+    def __init__(self, hierarchy: Hierarchy, dtype, pre: int = 2, post: int = 2,
+                 reuse: "CompositePoisson | None" = None):
         self.hier = hierarchy
         self.dtype = dtype
         self.pre, self.post = int(pre), int(post)
@@ -76,7 +79,10 @@ class CompositePoisson:
         lv = hierarchy.levels
         self.mg: list[_MGLevel] = []
         amr_mg: dict[int, _MGLevel] = {}
-        for l in range(L - 1, -1, -1):
+        if reuse is not None and (reuse.dtype != dtype or reuse.hier.levels[0].keys.tobytes()
+                                  != lv[0].keys.tobytes() or reuse.hier.levels[0].h != lv[0].h):
+            raise ValueError("a reused solver must have the same level 0 and precision")
+        for l in range(L - 1, -1 if reuse is None else 0, -1):
             m = _MGLevel(lv[l], dtype, l)
             amr_mg[l] = m
             self.mg.append(m)
@@ -84,22 +90,33 @@ class CompositePoisson:
                 half = LevelLayout(2 * lv[l].h, tuple(c // 2 for c in lv[l].cells),
                                    lv[l].block // 2, 1, lv[l].blocks, hierarchy.periodic)
                 self.mg.append(_MGLevel(half, dtype, l, "half"))
-        self.mg.extend(self._coarse_chain(lv[0], dtype))
-        for i, m in enumerate(self.mg):
-            m.coarse = self.mg[i + 1] if i + 1 < len(self.mg) else None
+        fresh = len(self.mg)
+        if reuse is None:
+            self.mg.extend(self._coarse_chain(lv[0], dtype))
+        else:           # level 0 and the chain below it do not depend on the finer levels
+            amr_mg[0] = reuse.levels[0]
+            self.mg.extend(reuse.mg[reuse.mg.index(reuse.levels[0]):])
+        for i, m in enumerate(self.mg[:fresh]):
+            m.coarse = self.mg[i + 1]
             if m.kind != "uniform" and m.amr_level > 0:
                 m.ghost_parent = amr_mg[m.amr_level - 1]
-        for m in self.mg:
+        for i in range(fresh, len(self.mg)):
+            self.mg[i].coarse = self.mg[i + 1] if i + 1 < len(self.mg) else None
+        for m in self.mg[:fresh] if reuse is not None else self.mg:
             self._build_tables(m)
         self._build_composite(amr_mg)
         self.bottom_sweeps = 4 * max(self.mg[-1].layout.cells) ** 2 + 8
         # a large coarsest level is solved directly (`tifish.amr.bottom`): Gauss-Seidel would
         # cost bottom_sweeps passes over it
         bottom = self.mg[-1].layout
-        self.direct_bottom = (DirectBottom(bottom) if self.bottom_sweeps * bottom.n_cells
-                              > BOTTOM_SWEEP_CELLS else None)
-        self.bottom_ghosts = device.DeviceGhosts(build_ghost_table(bottom, None, 1, "face"),
-                                                 dtype, split=False)
+        if reuse is not None:
+            self.direct_bottom, self.bottom_ghosts = reuse.direct_bottom, reuse.bottom_ghosts
+        else:
+            self.direct_bottom = (DirectBottom(bottom) if self.bottom_sweeps * bottom.n_cells
+                                  > BOTTOM_SWEEP_CELLS else None)
+            self.bottom_ghosts = device.DeviceGhosts(build_ghost_table(bottom, None, 1,
+                                                                       "face"),
+                                                     dtype, split=False)
         self._partial = [ti.ndarray(ti.f64, shape=(max(x.n_blocks, 1),)) for x in lv]
         self.last_iterations = 0
         self.last_vcycles = 0

@@ -1,0 +1,111 @@
+"""The adaptive hierarchy over time (tifish.amr.adapt): the vorticity kernel against the
+analytic curl, tags against the analytic threshold set, the cadence rule, and a moving
+body's points always on the finest level."""
+import math
+
+import numpy as np
+import pytest
+import taichi as ti
+
+import tifish
+from tifish.amr.adapt import Adaptive, holds, regrid_interval, tagged_cells
+from tifish.amr.flow import AMRFlow
+from tifish.amr.hierarchy import Hierarchy
+from tifish.amr.tagging import TagRule
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _init():
+    tifish.init(arch="cpu", precision="f64", quiet=True)
+
+
+def _tgv(X, c, h):
+    m = math.sin(h / 2) / (h / 2)
+    return [m * np.sin(X[:, 0]) * np.cos(X[:, 1]), -m * np.cos(X[:, 0]) * np.sin(X[:, 1]),
+            np.zeros(len(X))][c]
+
+
+def _flow(n0):
+    L = 2 * math.pi
+    hier = Hierarchy.from_boxes((n0, n0, n0 // 4), L / n0,
+                                [((L / 4, L / 4, 0), (3 * L / 4, 3 * L / 4, L / 4))],
+                                refine_ratio=2)
+    f = AMRFlow(hier, ti.f64, 1.0, 0.01)
+    f.set_velocity(_tgv)
+    return f
+
+
+def _vorticity_error(f, l):
+    from tifish.amr import device
+    from tifish.kernels import amr_tag as KT
+    lay, lf = f.hier.levels[l], f.levels[l]
+    w = device.level_array(lay, ti.f64)
+    KT.cell_vorticity(*lf.u, w, lf.lay, lay.n_blocks, lay.block, lay.ghost, 1.0 / lay.h)
+    flat, G = lay.interior_cells()
+    X = (G + 0.5) * lay.h
+    want = np.abs(2 * np.sin(X[:, 0]) * np.sin(X[:, 1]))    # ω_z of the vortex
+    return float(np.max(np.abs(w.to_numpy()[flat] - want)))
+
+
+def test_cell_vorticity_converges_to_the_analytic_curl_at_second_order():
+    e = []
+    for n0 in (16, 32):
+        f = _flow(n0)
+        f.synchronise_velocity()
+        e.append(_vorticity_error(f, 1))
+    assert e[1] < 0.05
+    assert math.log2(e[0] / e[1]) > 1.8
+
+
+def test_tagged_cells_are_those_above_the_threshold():
+    f = _flow(32)
+    tags = tagged_cells(f, (1.0,))
+    lay = f.hier.levels[0]
+    _, G = lay.interior_cells()
+    X = (G + 0.5) * lay.h
+    w = np.abs(2 * np.sin(X[:, 0]) * np.sin(X[:, 1]))
+    got = {tuple(g) for g in tags[0]}
+    sure = {tuple(g) for g in G[w > 1.1]}
+    never = {tuple(g) for g in G[w < 0.9]}
+    assert sure <= got and not (got & never)
+    assert len(tagged_cells(f, (np.inf,))[0]) == 0
+
+
+def test_the_regrid_interval_bounds_the_travel_by_the_buffer():
+    assert regrid_interval(2.0, 0.01, 0.1, 4, 50) == 20      # 4 · 0.1 / (2 · 0.01)
+    assert regrid_interval(2.0, 0.5, 0.1, 4, 50) == 1
+    assert regrid_interval(0.0, 0.01, 0.1, 4, 50) == 50
+    assert regrid_interval(1e-3, 0.01, 0.1, 4, 50) == 50
+
+
+def test_a_moving_cloud_stays_on_the_finest_level_through_regrids():
+    L = 2 * math.pi
+    hier = Hierarchy.from_boxes((32, 32, 32), L / 32, [((2.0,) * 3, (3.0,) * 3)],
+                                refine_ratio=2, periodic=(False,) * 3)
+    from tifish.flow.boundary import Boundary
+    f = AMRFlow(hier, ti.f64, 1.0, 0.01, boundary=Boundary.closed_box())
+    rng = np.random.default_rng(0)
+    cloud = rng.uniform(-0.3, 0.3, (40, 3))
+    speed = np.array([0.6, 0.3, 0.0])
+
+    def points(t):
+        return np.array([2.0, 2.0, 3.0]) + cloud + speed * t
+    a = Adaptive(TagRule((np.inf,), body_pad=4, buffer=4), points, float(np.linalg.norm(speed)))
+    dt = 0.02
+    rebuilt = 0
+    for _ in range(150):
+        if a.due(f):
+            g = a.regrid(f, dt)
+            rebuilt += g is not f
+            f = g
+        # the clock moves without flow (the test is about the blocks): the points until the
+        # next regrid lie on the finest level with the pad
+        h = f.hier.finest.h
+        for t in np.linspace(f.time, f.time + dt, 3):
+            G = np.floor((points(t) - f.hier.origin) / h).astype(int)
+            for d in ((-4, -4, -4), (4, 4, 4), (-4, 4, 0)):
+                assert f.hier.finest.covers(G + np.asarray(d)).all()
+        f.time += dt
+        f.step_count += 1
+    assert rebuilt >= 2
+    assert holds(f.hier.finest, f.hier.finest)

@@ -1,0 +1,137 @@
+"""The adaptive hierarchy over time: when to regrid, what to tag, and the finest-level box of
+the body that follows it.
+
+Cadence rule. Between two regrids nothing may leave the region it was tagged in: the body
+is tagged at every position it will take until the next regrid (its motion is prescribed),
+and vorticity moves with the flow, at most ``u_max`` (the largest Σ_a |u_a| over the
+composite grid, a bound of the speed), so a vorticity tag's buffer of ``buffer`` cells of
+the finest level holds it for
+
+    N = floor(buffer · h_f / (u_max · dt))   steps (at least 1, at most ``max_interval``).
+
+At a CFL number C (u dt ≤ C h_f) that is about buffer / C steps (13 at 4 cells and 0.3).
+
+A regrid (`Adaptive.regrid`): the vorticity of every level but the finest (a kernel), the
+body's points from now to the next regrid (sampled so it moves at most half a finest cell
+between samples), `tifish.amr.tagging.adapted_hierarchy`, then `tifish.amr.regrid.regrid`
+when the blocks changed; the finest box of the body (`tifish.amr.patch.FinestPatch`) keeps
+its shape and moves with the body, so the body's kernels are not compiled again.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import replace
+
+import numpy as np
+
+from tifish.amr import device
+from tifish.amr.tagging import TagRule, adapted_hierarchy
+from tifish.kernels import amr_tag as KT
+
+
+def tagged_cells(flow, thresholds) -> list[np.ndarray]:
+    """Per level l < L: global cells (m, 3) of level l where |ω| > thresholds[l]."""
+    flow.ensure_synchronised()
+    out = []
+    for l in range(flow.hier.n_levels - 1):
+        lay, lf = flow.hier.levels[l], flow.levels[l]
+        thr = float(thresholds[l])
+        if not math.isfinite(thr):
+            out.append(np.zeros((0, 3), dtype=np.int64))
+            continue
+        w = device.level_array(lay, flow.dtype)
+        KT.cell_vorticity(*lf.u, w, lf.lay, lay.n_blocks, lay.block, lay.ghost, 1.0 / lay.h)
+        flat, G = lay.interior_cells()
+        out.append(G[w.to_numpy()[flat] > thr])
+    return out
+
+
+def regrid_interval(u_max: float, dt: float, h_finest: float, buffer: int,
+                    max_interval: int) -> int:
+    """Steps between regrids (module docstring)."""
+    if u_max <= 0.0:
+        return max_interval
+    return int(min(max(math.floor(buffer * h_finest / (u_max * dt)), 1), max_interval))
+
+
+class Adaptive:
+    """Regrids a flow as the body moves and the vorticity spreads. rule: `TagRule`;
+    points(t): the body's points (P, 3) m at time t (its immersed boundary and skin
+    samples); speed: the body's largest point speed (m/s) over the run; patch_shape: finest
+    cells of the body's box (its extent plus the travel between regrids and margins);
+    max_interval: steps between regrids at most."""
+
+    def __init__(self, rule: TagRule, points, speed: float, max_interval: int = 50,
+                 margin: int = 3):
+        self.rule = rule
+        self.points = points
+        self.speed = float(speed)
+        self.max_interval = int(max_interval)
+        self.margin = int(margin)
+        self.next_step = 0
+        self.regrids = 0
+        self.wall = 0.0
+        self.history: list[dict] = []
+
+    def swept_points(self, t0: float, t1: float, h: float) -> np.ndarray:
+        """The body's points at times from t0 to t1, at most h/2 of travel apart."""
+        n = max(2, int(math.ceil(self.speed * (t1 - t0) / (0.5 * h))) + 1)
+        return np.concatenate([self.points(t) for t in np.linspace(t0, t1, n)])
+
+    def due(self, flow) -> bool:
+        return flow.step_count >= self.next_step
+
+    def plan(self, flow, dt: float, reach: int = 1):
+        """(hierarchy, the body's swept points, steps to the next regrid) for the next
+        ``reach`` intervals: the body's positions that far ahead, vorticity buffers that
+        many times wider."""
+        h = flow.hier.finest.h
+        u_max = max(flow.max_speed_sum(), self.speed)
+        n = regrid_interval(u_max, dt, h, self.rule.buffer, self.max_interval)
+        pts = self.swept_points(flow.time, flow.time + reach * (n + 1) * dt, h)
+        tags = tagged_cells(flow, self.rule.thresholds)
+        rule = replace(self.rule, buffer=self.rule.buffer * reach)
+        return adapted_hierarchy(flow.hier, tags, pts, rule), pts, n
+
+    def patch_lo(self, flow, pts: np.ndarray, shape) -> np.ndarray:
+        """Lower finest cell of the body's box: centred on the swept points."""
+        lay = flow.hier.finest
+        s = (pts - flow.hier.origin) / lay.h
+        mid = 0.5 * (s.min(0) + s.max(0))
+        return np.floor(mid - 0.5 * np.asarray(shape) + 0.5).astype(np.int64)
+
+    def regrid(self, flow, dt: float, patch=None):
+        """The flow on the adapted hierarchy, or the same flow while its hierarchy still
+        holds every block the next interval needs (a rebuild then plans ``LOOKAHEAD``
+        intervals ahead, so it is not needed again at once); moves ``patch`` with the
+        body when the body's swept points come near its edge."""
+        from tifish.amr.regrid import regrid
+
+        t0 = time.perf_counter()
+        need, pts, n = self.plan(flow, dt)
+        changed = not all(holds(a, b) for a, b in zip(flow.hier.levels, need.levels))
+        new = flow
+        if changed:
+            hier, pts, _ = self.plan(flow, dt, LOOKAHEAD)
+            new = regrid(flow, hier)
+            new.forcings = flow.forcings
+        if patch is not None and (changed or not patch.holds(pts, self.margin)):
+            patch.bind(new, self.patch_lo(new, pts, patch.grid.shape))
+        self.next_step = flow.step_count + n
+        self.regrids += int(changed)
+        self.wall += time.perf_counter() - t0
+        self.history.append({"step": flow.step_count, "time": flow.time, "changed": changed,
+                             "interval": n, "cells": new.hier.active_cells_per_level()})
+        return new
+
+
+#: Intervals a rebuilt hierarchy plans for.
+LOOKAHEAD = 3
+
+
+def holds(have, need) -> bool:
+    """Whether level layout ``have`` holds every block of ``need``."""
+    if need.n_blocks == 0:
+        return True
+    return bool(np.all(have.slot_of_block(need.blocks) >= 0))

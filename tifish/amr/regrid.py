@@ -1,0 +1,92 @@
+"""Moving the flow onto a rebuilt hierarchy (same level 0, new finer levels).
+
+`regrid` builds an `tifish.amr.flow.AMRFlow` on the new hierarchy and fills it level by
+level, coarsest first, so each level's new blocks read their already rebuilt parent:
+
+- face velocities: kept where the old level held the face, elsewhere the divergence-
+  preserving prolongation of `tifish.amr.prolong` (the composite divergence is kept cell
+  for cell, so no projection is needed after a regrid: `max_divergence` before and after
+  agree to rounding, a test);
+- the two Adams-Bashforth histories H: kept, or interpolated (no constraint), so the next
+  step stays second order in time;
+- pressure and the projection's ψ (the next solve's warm start): kept or interpolated;
+- where a block goes away, the coarser level already holds the restriction of its faces
+  (coarse faces under a finer level are the mean of the fine ones after every step), so
+  nothing is lost: mass and the coarse fluxes are conserved.
+
+The time, step count, previous dt and history slot carry over; forcings are the caller's to
+hook onto the new flow (their patches change with the finest level).
+"""
+from __future__ import annotations
+
+import numpy as np
+import taichi as ti
+
+from tifish.amr.hierarchy import Hierarchy
+from tifish.amr.prolong import prolong_cells, prolong_velocity
+
+
+def _np(a) -> np.ndarray:
+    return a.to_numpy().astype(np.float64)
+
+
+def _put(dst, values: np.ndarray, dtype) -> None:
+    dst.from_numpy(values.astype(np.float32 if dtype == ti.f32 else np.float64))
+
+
+def same_level0(a: Hierarchy, b: Hierarchy) -> bool:
+    la, lb = a.levels[0], b.levels[0]
+    return (la.cells == lb.cells and la.h == lb.h and la.block == lb.block
+            and np.array_equal(la.blocks, lb.blocks) and a.refine_ratio == b.refine_ratio
+            and np.allclose(a.origin, b.origin) and a.periodic == b.periodic)
+
+
+def regrid(flow, hierarchy: Hierarchy):
+    """A new `AMRFlow` on ``hierarchy`` (its level 0, ratio and block size those of
+    ``flow.hier``) carrying ``flow``'s state (module docstring)."""
+    from tifish.amr.flow import AMRFlow
+
+    if not same_level0(flow.hier, hierarchy):
+        raise ValueError("a regrid keeps level 0, the ratio and the box")
+    new = AMRFlow(hierarchy, flow.dtype, flow.density, flow.density * flow.nu,
+                  tolerance=flow.tolerance, velocity_scale=flow.velocity_scale,
+                  boundary=flow.boundary, reuse=flow)
+    flow.ensure_synchronised()
+    r = hierarchy.refine_ratio
+    dt = flow.dtype
+    u = h0 = h1 = p = psi = None
+    for l, lf in enumerate(new.levels):
+        lay = hierarchy.levels[l]
+        old = flow.hier.levels[l] if l < flow.hier.n_levels else None
+        olf = flow.levels[l] if old is not None else None
+        get = (lambda arrs: [_np(a) for a in arrs]) if olf is not None else (lambda arrs: None)
+        if l == 0:
+            u = [_np(a) for a in olf.u]
+            h0 = [_np(a[0]) for a in olf.H]
+            h1 = [_np(a[1]) for a in olf.H]
+            p, psi = _np(flow.p[0]), _np(flow.psi[0])
+        else:
+            parent = hierarchy.levels[l - 1]
+            u = prolong_velocity(parent, u, lay, old, get(olf.u) if olf else None, r)
+            h0 = prolong_velocity(parent, h0, lay, old,
+                                  get([a[0] for a in olf.H]) if olf else None, r,
+                                  solenoidal=False)
+            h1 = prolong_velocity(parent, h1, lay, old,
+                                  get([a[1] for a in olf.H]) if olf else None, r,
+                                  solenoidal=False)
+            p = prolong_cells(parent, p, lay, old, _np(flow.p[l]) if olf else None, r)
+            psi = prolong_cells(parent, psi, lay, old, _np(flow.psi[l]) if olf else None, r)
+        for c in range(3):
+            _put(lf.u[c], u[c], dt)
+            _put(lf.H[c][0], h0[c], dt)
+            _put(lf.H[c][1], h1[c], dt)
+        _put(new.p[l], p, dt)
+        _put(new.psi[l], psi, dt)
+    new.slot = flow.slot
+    new.time = flow.time
+    new.step_count = flow.step_count
+    new.dt_prev = flow.dt_prev
+    new.profile = flow.profile
+    new.synchronised = False
+    new.synchronise_velocity()
+    return new
