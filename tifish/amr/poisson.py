@@ -96,12 +96,10 @@ class CompositePoisson:
         else:           # level 0 and the chain below it do not depend on the finer levels
             amr_mg[0] = reuse.levels[0]
             self.mg.extend(reuse.mg[reuse.mg.index(reuse.levels[0]):])
-        for i, m in enumerate(self.mg[:fresh]):
-            m.coarse = self.mg[i + 1]
-            if m.kind != "uniform" and m.amr_level > 0:
+        for i, m in enumerate(self.mg):
+            m.coarse = self.mg[i + 1] if i + 1 < len(self.mg) else None
+            if i < fresh and m.kind != "uniform" and m.amr_level > 0:
                 m.ghost_parent = amr_mg[m.amr_level - 1]
-        for i in range(fresh, len(self.mg)):
-            self.mg[i].coarse = self.mg[i + 1] if i + 1 < len(self.mg) else None
         for m in self.mg[:fresh] if reuse is not None else self.mg:
             self._build_tables(m)
         self._build_composite(amr_mg)
