@@ -70,7 +70,7 @@ def dry_run(sequence_path: str | os.PathLike, preset: str = "ci", arch: str = "a
 
         ti.sync()
         t = time.perf_counter()
-        run.solver.step(dt)
+        run._step(dt)
         ti.sync()
         if i:
             times.append(time.perf_counter() - t)

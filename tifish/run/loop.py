@@ -128,13 +128,17 @@ class FlowRun:
             n = max(1, int(np.ceil(span / self.time_step() - 1e-9)))
             dt = span / n
             for _ in range(n):
-                self.solver.step(dt)
+                self._step(dt)
                 self.steps += 1
             self.solver.time = self.time = target
         self.body.history.clear()
         self._check_stable(target)
         self._sample(target)
         self.next_output += 1
+
+    def _step(self, dt: float) -> None:
+        """One flow step (a refined run regrids first when it is due)."""
+        self.solver.step(dt)
 
     def _check_stable(self, t: float) -> None:
         speed = float(self.solver.max_speed_sum())
