@@ -69,3 +69,38 @@ def _runs_small_margin():
     kin = BodyKinematics(steady_swimmer(cycles=0.5, stations=41))
     return RefinedFlowRun(kin, load_preset("ci", None, levels=2, refine_ratio=2,
                                            cells_per_length=20.0, margin=0.2, duration=0.001))
+
+
+def test_flow_every_writes_every_kth_frame_with_the_runs_hierarchy(tmp_path):
+    """`simulate(..., flow_every=2)` on a refined preset: frames 0 and 2 of 3, each holding
+    both levels with the blocks `motion_hierarchy` builds for that preset, at the output
+    times, with the skin."""
+    from tifish.body.kinematics import BodyKinematics
+    from tifish.io.amr_vtkhdf import read_snapshot
+    from tifish.io.sequence import write_sequence
+    from tifish.run.config import load_preset
+    from tifish.run.refined_loop import motion_hierarchy
+    from tifish.run.simulate import simulate
+    from tifish.synth.steady import steady_swimmer
+
+    seq = steady_swimmer(cycles=0.5, stations=41)
+    write_sequence(tmp_path / "seq.h5", seq)
+    over = dict(levels=2, refine_ratio=2, cells_per_length=20.0, margin=1.0, duration=0.001,
+                output_interval=0.0005, precision="f64")
+    out = simulate(tmp_path / "seq.h5", preset="ci", arch="cpu", quiet=True, overrides=over,
+                   flow_every=2)
+    folder = tmp_path / "seq.flow"
+    assert out["flow"] == str(folder)
+    assert sorted(p.name for p in folder.iterdir()) == ["frame_00000.vtkhdf", "frame_00002.vtkhdf"]
+    kin = BodyKinematics(seq)
+    t0 = float(seq.time[0])
+    hier, _ = motion_hierarchy(kin, load_preset("ci", None, **over), t0, t0 + 0.001)
+    for name, t in (("frame_00000.vtkhdf", t0), ("frame_00002.vtkhdf", t0 + 0.001)):
+        snap = read_snapshot(folder / name)
+        assert abs(snap["time"] - t) < 1e-12
+        assert np.allclose(snap["origin"], hier.origin)
+        assert [len(lv["boxes"]) for lv in snap["levels"]] == [lv.n_blocks for lv in hier.levels]
+        assert [lv["h"] for lv in snap["levels"]] == pytest.approx([lv.h for lv in hier.levels])
+        assert snap["skin"] is not None and snap["skin"][0].shape[1] == 3
+    moved = read_snapshot(folder / "frame_00002.vtkhdf")["levels"][1]["vorticity"]
+    assert np.isfinite(moved).all() and moved.max() > 0

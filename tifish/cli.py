@@ -232,8 +232,11 @@ def _dry_run(sequence, preset, arch, precision, config_path) -> None:
 @click.option("--six-dof", is_flag=True, help="With --free: all six degrees of freedom (default planar x, y, yaw).")
 @click.option("--dry-run", is_flag=True, help="Build the grids, time a few steps and estimate the run; "
               "write nothing.")
+@click.option("--flow-every", type=click.IntRange(min=1), default=None, metavar="K",
+              help="Write the flow (all levels) every K-th output frame as VTKHDF files for "
+              "ParaView 5.12+, in <name>.flow/ beside the results.")
 def simulate(sequence, output, preset, arch, precision, config_path, resume, quiet, rerun_mode,
-             rerun_target, show_points, free, swum_path, six_dof, dry_run) -> None:
+             rerun_target, show_points, free, swum_path, six_dof, dry_run, flow_every) -> None:
     """Kinematics to bending moments: flow, skin stress, beam, power -> results.h5."""
     from tifish.run.loop import FlowDiverged
     from tifish.run.simulate import simulate as run
@@ -250,7 +253,7 @@ def simulate(sequence, output, preset, arch, precision, config_path, resume, qui
         out = run(sequence, output, preset=preset, arch=arch, config_path=config_path, resume=resume,
                   quiet=quiet, rerun=rerun, overrides=overrides, show_points=show_points,
                   notice=lambda line: click.echo(f"tifish: {line}", err=True),
-                  free=free, swum_path=swum_path, six_dof=six_dof)
+                  free=free, swum_path=swum_path, six_dof=six_dof, flow_every=flow_every)
     except KeyboardInterrupt:
         click.echo("tifish: interrupted; checkpoint written, continue with --resume", err=True)
         sys.exit(130)
@@ -265,6 +268,8 @@ def simulate(sequence, output, preset, arch, precision, config_path, resume, qui
                f"{out['cells']} cells, {out['wall_s']:.1f} s on {out['arch']}")
     if "swum" in out:
         click.echo(f"wrote {out['swum']}: the swum motion (seq.h5)")
+    if "flow" in out:
+        click.echo(f"wrote {out['flow']}: flow snapshots (VTKHDF, ParaView 5.12+)")
 
 
 @main.command()

@@ -243,6 +243,17 @@ class FlowRun:
         data["grid/cells"] = np.full((n, 1), int(np.prod(self.domain.shape)))
         return data
 
+    # --- flow snapshots ------------------------------------------------------------------
+    def write_flow(self, path) -> None:
+        """The flow on every level at the last output time, with the skin, as a VTKHDF
+        OverlappingAMR file (`tifish.io.amr_vtkhdf.write_snapshot`)."""
+        from tifish.body.skin import skin_mesh
+        from tifish.io.amr_vtkhdf import write_snapshot
+
+        t = float(self.output_times[self.next_output - 1])
+        write_snapshot(self.solver, path, t, skin=skin_mesh(self.stress_kinematics(), t,
+                                                            n_around=24, n_along=60))
+
     # --- live view -----------------------------------------------------------------------
     def log_frame(self, logger) -> None:
         """Send the last sampled frame to a `tifish.viz.stream.FrameLogger`."""

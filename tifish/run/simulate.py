@@ -91,7 +91,8 @@ def simulate(sequence_path: str | os.PathLike, output_path: str | os.PathLike | 
              resume: bool = False, quiet: bool = False, rerun: tuple[str, str | None] | None = None,
              overrides: dict | None = None, show_points: bool = False,
              notice: Callable[[str], None] | None = None, free: bool = False,
-             swum_path: str | os.PathLike | None = None, six_dof: bool = False) -> dict:
+             swum_path: str | os.PathLike | None = None, six_dof: bool = False,
+             flow_every: int | None = None) -> dict:
     """Run the whole pipeline on one sequence and write results.h5.
 
     sequence_path: seq.h5. output_path: results.h5 (default: beside the sequence,
@@ -106,13 +107,24 @@ def simulate(sequence_path: str | os.PathLike, output_path: str | os.PathLike | 
     and the first pose, the fluid forces the rigid motion (planar, or all six degrees of
     freedom with ``six_dof``); the swum motion is written as a new seq.h5 to ``swum_path``
     (default ``<name>.free.h5`` beside the results). Free runs checkpoint and resume as the others (`FreeFlowRun.capture`).
+    flow_every: write the flow (every level) at every k-th output frame, frames 0, k, 2k, ...,
+    as VTKHDF OverlappingAMR snapshots ``<name>.flow/frame_NNNNN.vtkhdf`` beside the results
+    (`tifish.io.amr_vtkhdf`; a uniform grid is one level of one box); it does not change the
+    run's numbers (nor its key).
     Returns a summary dict (output, frames, steps, wall_s, cells, arch, key, and status:
-    "ran", "resumed" or "already done"; swum for a free run).
+    "ran", "resumed" or "already done"; swum for a free run; flow: the snapshot folder).
     """
     from tifish.io.checkpoint import checkpoint_path, save_checkpoint
     from tifish.run.runtime import init
 
+    from tifish.io.amr_vtkhdf import flow_folder, frame_path
+
     seq, cfg, out = prepare(sequence_path, output_path, preset, config_path, overrides)
+    if flow_every is not None and (isinstance(flow_every, bool) or int(flow_every) != flow_every
+                                   or flow_every < 1):
+        raise InputError("--flow-every", "", f"must be a whole number of output frames ≥ 1, "
+                         f"got {flow_every!r}")
+    flow_dir = flow_folder(out) if flow_every else None
     if free and cfg.levels > 1:
         raise InputError("--free", "", f"free swimming on refined grids (preset {cfg.name!r}, "
                          f"{cfg.levels} levels) is not built yet; use a one-level preset")
@@ -172,6 +184,9 @@ def simulate(sequence_path: str | os.PathLike, output_path: str | os.PathLike | 
             run.advance_to_next_output()
             if logger is not None:
                 run.log_frame(logger)
+            frame = run.next_output - 1
+            if flow_dir is not None and frame % int(flow_every) == 0:
+                run.write_flow(frame_path(flow_dir, frame))
             run.wall_s = wall_before + _time.perf_counter() - start
             if progress is not None:
                 progress.update(run.time, run.steps, run.wall_s)
@@ -210,6 +225,8 @@ def simulate(sequence_path: str | os.PathLike, output_path: str | os.PathLike | 
         write_sequence(swum, run.swum_sequence(
             f"tifish simulate --free ({attrs['free']}, preset {cfg.name}) of {attrs['sequence']}"))
         summary["swum"] = str(swum)
+    if flow_dir is not None:
+        summary["flow"] = str(flow_dir)
     write_results(out, data, attrs, seq.morphology)
     if ckpt.exists():
         ckpt.unlink()
