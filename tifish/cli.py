@@ -310,7 +310,9 @@ def analyze(results, out_dir, effort, merge_gap_ms, min_duration_ms, min_amplitu
 @click.argument("results", type=click.Path())
 @click.option("-o", "--output", "out_dir", required=True, type=click.Path(), help="Folder for the PNGs.")
 def plot(results, out_dir) -> None:
-    """Heat maps of curvature, M and power over s/ℓ and time (paper Fig 2 style)."""
+    """Heat maps of curvature, M and power over s/ℓ and time (paper Fig 2 style), and the
+    refinement levels on the mid-plane of the last flow snapshot (--flow-every); RESULTS may
+    also be one flow snapshot (.vtkhdf)."""
     from tifish.viz.plots import plot_results
 
     for path in plot_results(results, out_dir):

@@ -1,4 +1,5 @@
-"""`tifish plot results.h5 -o DIR`: heat maps in the style of the paper's Fig 2.
+"""`tifish plot results.h5 -o DIR`: heat maps in the style of the paper's Fig 2 (and the
+refinement levels of the run's last flow snapshot, `tifish.viz.level_layout`).
 
 Curvature, bending moment, fluid power and kinetic power over s/ℓ (vertical) and time
 (horizontal), each on a symmetric diverging colour scale, and the muscle cross-sectional area
@@ -21,7 +22,25 @@ PANELS = (
 
 
 def plot_results(results_path: str | os.PathLike, out_dir: str | os.PathLike) -> list[Path]:
-    """Write one PNG per available quantity plus an overview; returns the paths written."""
+    """Write one PNG per available quantity plus an overview, and the refinement levels on the
+    mid-plane (`tifish.viz.level_layout`) of the last flow snapshot beside the results
+    (`simulate --flow-every`); returns the paths written. Given a flow snapshot (.vtkhdf)
+    instead of results, only its level layout."""
+    from tifish.io.amr_vtkhdf import flow_folder
+    from tifish.viz.level_layout import plot_level_layout
+
+    out = Path(out_dir)
+    if os.fspath(results_path).endswith(".vtkhdf"):
+        out.mkdir(parents=True, exist_ok=True)
+        return [plot_level_layout(results_path, out / "level_layout.png")]
+    written = _plot_heat_maps(results_path, out)
+    snapshots = sorted(flow_folder(results_path).glob("frame_*.vtkhdf"))
+    if snapshots:
+        written.append(plot_level_layout(snapshots[-1], out / "level_layout.png"))
+    return written
+
+
+def _plot_heat_maps(results_path: str | os.PathLike, out: Path) -> list[Path]:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -31,7 +50,6 @@ def plot_results(results_path: str | os.PathLike, out_dir: str | os.PathLike) ->
     from tifish.io.results import read_results
 
     res = read_results(results_path)
-    out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     time = res["time"]
     s = res["s"]
