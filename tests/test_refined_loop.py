@@ -74,7 +74,8 @@ def _runs_small_margin():
 def test_flow_every_writes_every_kth_frame_with_the_runs_hierarchy(tmp_path):
     """`simulate(..., flow_every=2)` on a refined preset: frames 0 and 2 of 3, each holding
     both levels with the blocks `motion_hierarchy` builds for that preset, at the output
-    times, with the skin."""
+    times, with the skin; the rerun recording shows each level's blocks at every frame, the
+    finest ones around the body."""
     from tifish.body.kinematics import BodyKinematics
     from tifish.io.amr_vtkhdf import read_snapshot
     from tifish.io.sequence import write_sequence
@@ -87,8 +88,9 @@ def test_flow_every_writes_every_kth_frame_with_the_runs_hierarchy(tmp_path):
     write_sequence(tmp_path / "seq.h5", seq)
     over = dict(levels=2, refine_ratio=2, cells_per_length=20.0, margin=1.0, duration=0.001,
                 output_interval=0.0005, precision="f64")
+    rrd = tmp_path / "run.rrd"
     out = simulate(tmp_path / "seq.h5", preset="ci", arch="cpu", quiet=True, overrides=over,
-                   flow_every=2)
+                   flow_every=2, rerun=("save", str(rrd)))
     folder = tmp_path / "seq.flow"
     assert out["flow"] == str(folder)
     assert sorted(p.name for p in folder.iterdir()) == ["frame_00000.vtkhdf", "frame_00002.vtkhdf"]
@@ -104,3 +106,28 @@ def test_flow_every_writes_every_kth_frame_with_the_runs_hierarchy(tmp_path):
         assert snap["skin"] is not None and snap["skin"][0].shape[1] == 3
     moved = read_snapshot(folder / "frame_00002.vtkhdf")["levels"][1]["vorticity"]
     assert np.isfinite(moved).all() and moved.max() > 0
+    # the live view: every level's blocks at each of the 3 frames, coloured by level
+    import rerun.chunk as chunk
+
+    from tifish.body.skin import skin_mesh
+    from tifish.viz.stream import level_colour
+
+    logged = {}
+    for ch in chunk.RrdReader(str(rrd)).stream():
+        if ch.entity_path.startswith("/grid/level"):
+            b = ch.to_record_batch()
+            rows = [(np.asarray(c), np.asarray(hs), np.asarray(col)) for c, hs, col in zip(
+                *(b.column(f"Boxes3D:{k}").to_pylist() for k in ("centers", "half_sizes", "colors")))]
+            logged.setdefault(ch.entity_path, []).extend(rows)
+    assert sorted(logged) == ["/grid/level0", "/grid/level1"]
+    for l, lay in enumerate(hier.levels):
+        rows = logged[f"/grid/level{l}"]
+        assert len(rows) == 3
+        centres, half, colours = rows[-1]
+        assert len(centres) == lay.n_blocks
+        assert np.allclose(half, lay.block * lay.h / 2)
+        assert np.all(colours.astype(np.uint32) == int.from_bytes(bytes(level_colour(l)) + b"\xff", "big"))
+    centres, half, _ = logged["/grid/level1"][-1]
+    skin = np.asarray(skin_mesh(kin, t0 + 0.001, n_around=24, n_along=60).vertices)
+    inside = np.any(np.all(np.abs(skin[:, None, :] - centres[None]) <= half[None], axis=-1), axis=1)
+    assert inside.all()

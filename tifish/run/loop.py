@@ -277,7 +277,12 @@ class FlowRun:
                          vorticity=self.midplane_vorticity(t), boxes=[(lo, hi)],
                          arrows=(centre[::4], f_world[::4] * scale),
                          total_force=self.frames["total_force"][-1],
-                         moment_mid=moment_mid)
+                         moment_mid=moment_mid, level_boxes=self.level_boxes())
+
+    def level_boxes(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Per refinement level, the (lower, upper) corners (nb, 3) m of its blocks (none on
+        one uniform grid: ``grid/extent`` shows it)."""
+        return []
 
     def _vorticity_grid(self):
         """The dense grid the live view's vorticity slice is taken from."""

@@ -126,6 +126,13 @@ class RefinedFlowRun(FlowRun):
         data["grid/cells"] = np.tile(np.asarray(active, dtype=np.int64), (n, 1))
         return data
 
+    def level_boxes(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        out = []
+        for lay in self.hier.levels:
+            lo = self.hier.origin + lay.blocks * lay.block * lay.h
+            out.append((lo, lo + lay.block * lay.h))
+        return out
+
     def _vorticity_grid(self):
         self.patch.gather()
         return self.patch.grid

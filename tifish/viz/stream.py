@@ -6,7 +6,9 @@ Entities, on the timeline ``sim_time`` (s):
     body/points            Points3D, the Lagrangian points (optional)
     body/fluid_force       Arrows3D, force per unit length along the body (scaled for display)
     flow/vorticity         Image, vorticity magnitude (1/s) on the body's mid-plane
-    grid/extent            Boxes3D, the grid (one box per level or refined block)
+    grid/extent            Boxes3D, the grid's box
+    grid/level{L}          Boxes3D, the blocks of refinement level L (refined runs), coloured
+                           by level as in `tifish.viz.level_layout`
     series/force/{x,y,z}   Scalars, total fluid force on the body (N, world frame)
     series/M_mid           Scalars, bending moment at 0.5 ℓ (N m)
 """
@@ -46,6 +48,14 @@ def _colours(values: np.ndarray) -> np.ndarray:
     return (np.stack([r, g, b], axis=-1) * 255).astype(np.uint8)
 
 
+def level_colour(level: int) -> np.ndarray:
+    """RGB (uint8) of refinement level ``level`` (`tifish.viz.level_layout.LEVEL_COLOURS`)."""
+    from tifish.viz.level_layout import LEVEL_COLOURS
+
+    hexa = LEVEL_COLOURS[level % len(LEVEL_COLOURS)]
+    return np.array([int(hexa[i:i + 2], 16) for i in (1, 3, 5)], dtype=np.uint8)
+
+
 class FrameLogger:
     """Logs one output frame of a running simulation to a rerun stream."""
 
@@ -57,10 +67,12 @@ class FrameLogger:
                   vorticity: np.ndarray | None = None, boxes: list[tuple[np.ndarray, np.ndarray]] = (),
                   arrows: tuple[np.ndarray, np.ndarray] | None = None,
                   total_force: np.ndarray | None = None, moment_mid: float | None = None,
-                  vertex_values: np.ndarray | None = None) -> None:
+                  vertex_values: np.ndarray | None = None,
+                  level_boxes: list[tuple[np.ndarray, np.ndarray]] = ()) -> None:
         """mesh: trimesh.Trimesh (world, m); points (P,3); vorticity (ny, nx) 1/s;
         boxes: [(lower corner (3,), upper corner (3,))]; arrows: (origins (S,3), vectors (S,3));
-        total_force (3,) N; moment_mid N m; vertex_values: per-vertex scalars for colour."""
+        total_force (3,) N; moment_mid N m; vertex_values: per-vertex scalars for colour;
+        level_boxes: per refinement level, (lower corners (nb, 3), upper corners (nb, 3)) m."""
         import rerun as rr
 
         rec = self.rec
@@ -80,6 +92,10 @@ class FrameLogger:
             lo = np.array([b[0] for b in boxes], float)
             hi = np.array([b[1] for b in boxes], float)
             rec.log("grid/extent", rr.Boxes3D(centers=(lo + hi) / 2, half_sizes=(hi - lo) / 2))
+        for l, (lo, hi) in enumerate(level_boxes):
+            lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+            rec.log(f"grid/level{l}", rr.Boxes3D(centers=(lo + hi) / 2, half_sizes=(hi - lo) / 2,
+                                                 colors=level_colour(l)))
         if total_force is not None:
             for axis, name in enumerate("xyz"):
                 rec.log(f"series/force/{name}", rr.Scalars(float(total_force[axis])))
