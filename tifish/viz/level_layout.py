@@ -54,7 +54,10 @@ def layout_figure(snap: dict, z0: float | None = None):
         layers.append(_slice(lv, cut_boxes(lv["boxes"], lv["h"], z0, oz), z0 - oz))
     finite = [v[np.isfinite(v)] for v, _ in layers if v is not None]
     vmax = float(np.percentile(np.concatenate(finite), 99)) if finite and sum(map(len, finite)) else 1.0
-    fig, ax = plt.subplots(figsize=(7.5, 6))
+    # a figure of the box's aspect, so that the colour bar is as tall as the plot
+    b0, h0 = snap["levels"][0]["boxes"], snap["levels"][0]["h"]
+    aspect = (b0[:, 3].max() + 1 - b0[:, 2].min()) / (b0[:, 1].max() + 1 - b0[:, 0].min())
+    fig, ax = plt.subplots(figsize=(8.0, float(np.clip(6.5 * aspect, 2.5, 9.0)) + 1.2))
     im = None
     for l, (lv, (image, rect)) in enumerate(zip(snap["levels"], layers)):
         h = lv["h"]
@@ -78,11 +81,11 @@ def layout_figure(snap: dict, z0: float | None = None):
             ax.add_collection(LineCollection(segments[:, :, :2] * mm, colors="white",
                                              linewidths=1.2, zorder=200, gid="body"))
     if im is not None:
-        fig.colorbar(im, ax=ax, label="|ω| (1/s)")
+        fig.colorbar(im, ax=ax, label="|ω| (1/s)", shrink=0.9)
     ax.set(xlabel="x (mm)", ylabel="y (mm)", aspect="equal",
            title=f"levels at z = {z0 * mm:.3f} mm, t = {snap['time'] * mm:.3f} ms")
     ax.autoscale_view()
-    ax.legend(loc="upper right", fontsize=7, framealpha=0.8)
+    ax.legend(loc="upper right", fontsize=7, framealpha=0.8).set_zorder(300)
     fig.tight_layout()
     return fig
 
