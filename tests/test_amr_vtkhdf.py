@@ -107,7 +107,7 @@ def test_refined_snapshot_round_trips_through_vtk(tmp_path):
             away = np.all((X - ORIGIN > h) & (X - ORIGIN < 1 - 2 * h), axis=1)
             assert away.sum() > 0.5 * len(X)
             assert np.abs(arrays["vorticity"][away] - np.linalg.norm(CURL)).max() < 1e-12
-            covered = arrays["vtkGhostType"] == REFINED_CELL
+            covered = arrays["vtkGhostType"] & REFINED_CELL != 0
             if l == 0:   # the coarse cells under the two fine blocks: 2 · 8³ / 2³
                 assert covered.sum() == 2 * 8 ** 3 // 8
                 assert np.all(np.all((X[covered] > lo_box) & (X[covered] < lo_box + [0.5, 0.25, 0.25]), axis=1))
@@ -115,9 +115,11 @@ def test_refined_snapshot_round_trips_through_vtk(tmp_path):
                 assert not covered.any()
     assert sorted(seen_boxes) == [(0, (0, 0, 0), (15, 15, 15)), (1, (8, 8, 16), (15, 15, 23)),
                                   (1, (16, 8, 16), (23, 15, 23))]
-    back = read_snapshot(path)
+    # the reader blanks covered cells itself; the file's own marks (for other readers) agree
+    back = read_snapshot(path, names=("vtkGhostType",))
     assert back["time"] == 0.0125
     assert [len(lv["boxes"]) for lv in back["levels"]] == [1, 2]
+    assert [int(np.sum(lv["vtkGhostType"] == REFINED_CELL)) for lv in back["levels"]] == [128, 0]
 
 
 def test_uniform_grid_is_one_level_of_one_box(tmp_path):

@@ -77,3 +77,25 @@ def test_plot_writes_the_panel_of_a_snapshot(snapshot, tmp_path):
     png = tmp_path / "figs" / "level_layout.png"
     assert f"wrote {png}" in result.output
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
+
+
+def test_a_snapshot_that_is_not_overlapping_amr_is_one_line_exit_2(snapshot, tmp_path):
+    import shutil
+
+    import h5py
+    from click.testing import CliRunner
+
+    from tifish.cli import main
+
+    image = tmp_path / "image.vtkhdf"
+    with h5py.File(image, "w") as f:
+        f.create_group("VTKHDF").attrs["Type"] = np.bytes_("ImageData")
+    bare = tmp_path / "bare.vtkhdf"
+    shutil.copy(snapshot[0], bare)
+    with h5py.File(bare, "a") as f:
+        del f["VTKHDF/Level1/CellData/vorticity"]
+    for path, where in ((image, "/VTKHDF: attribute Type is 'ImageData', not 'OverlappingAMR'"),
+                        (bare, "/VTKHDF/Level1/CellData/vorticity: missing")):
+        result = CliRunner().invoke(main, ["plot", str(path), "-o", str(tmp_path / "figs")])
+        assert result.exit_code == 2
+        assert result.output.strip() == f"tifish: {path}: {where}"

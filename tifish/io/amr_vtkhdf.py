@@ -12,11 +12,12 @@ One file holds one instant, every level (VTK's "VTKHDF File Format", Overlapping
       skin/vertices, faces  the body's skin mesh at that instant (m, world frame)
 
 Each block of a refined level is one box of B³ cells; a uniform grid is one level of one box.
-Cell data: ``velocity`` (m/s, the mean of a cell's two faces per component), ``pressure``
+Cell data, in the solver's precision: ``velocity`` (m/s, the mean of a cell's two faces per component), ``pressure``
 (Pa), ``vorticity`` (|∇×u|, 1/s, central differences of the cell velocities; a block's
 outer cells read the level's ghost faces, a uniform grid's wall cells one-sided
 differences), ``level`` and ``vtkGhostType`` (REFINEDCELL where a finer level covers the
-cell, so ParaView shows the finest data). The file is written atomically.
+cell, so ParaView shows the finest data; VTK's reader also blanks them itself). The file is
+written atomically.
 """
 from __future__ import annotations
 
@@ -126,11 +127,12 @@ def amr_levels(flow) -> list[LevelCells]:
         U = np.empty((nb, B + 2, B + 2, B + 2, 3))
         for c in range(3):
             d = tuple(n + 1 if a == c else n for a in range(3))
-            faces = lf.u[c].to_numpy().astype(np.float64)[:nb * np.prod(d)].reshape(nb, *d)
+            faces = lf.u[c].to_numpy()[:nb * np.prod(d)].reshape(nb, *d)
             lower = [ring] * 3
             upper = [ring] * 3
             upper[c] = slice(g, g + B + 2)
-            U[..., c] = 0.5 * (faces[(slice(None), *lower)] + faces[(slice(None), *upper)])
+            U[..., c] = 0.5 * (faces[(slice(None), *lower)].astype(np.float64)
+                               + faces[(slice(None), *upper)])
         inner = (slice(None),) + (slice(1, B + 1),) * 3
         omega = vorticity_magnitude(U, lay.h)[inner]
         p = flow.p[l].to_numpy().astype(np.float64)[:nb * n ** 3].reshape(nb, n, n, n)
@@ -141,23 +143,26 @@ def amr_levels(flow) -> list[LevelCells]:
             _, G = lay.interior_cells()
             covered = hier.levels[l + 1].covers(G * r).reshape(nb, B, B, B)
             ghost[covered] = REFINED_CELL
+        real = faces.dtype        # the solver's precision (computed in float64)
         out.append(LevelCells(lay.h, boxes, {
-            "velocity": _vtk_order(U[inner]), "pressure": _vtk_order(p),
-            "vorticity": _vtk_order(omega), "level": _vtk_order(level),
+            "velocity": _vtk_order(U[inner]).astype(real), "pressure": _vtk_order(p).astype(real),
+            "vorticity": _vtk_order(omega).astype(real), "level": _vtk_order(level),
             "vtkGhostType": _vtk_order(ghost)}))
     return out
 
 
 def grid_level(grid) -> LevelCells:
     """A uniform `tifish.flow.grid.Grid` as one level of one box."""
+    real = grid.u.to_numpy().dtype          # the solver's precision
     u, v, w = grid.velocity_numpy()
     U = np.stack([0.5 * (u[1:] + u[:-1]), 0.5 * (v[:, 1:] + v[:, :-1]),
                   0.5 * (w[:, :, 1:] + w[:, :, :-1])], axis=-1)
     omega = vorticity_magnitude(U[None], grid.h)[0]
     nx, ny, nz = grid.shape
     return LevelCells(grid.h, np.array([[0, nx - 1, 0, ny - 1, 0, nz - 1]]), {
-        "velocity": _vtk_order(U[None]), "pressure": _vtk_order(grid.pressure_numpy()[None]),
-        "vorticity": _vtk_order(omega[None]),
+        "velocity": _vtk_order(U[None]).astype(real),
+        "pressure": _vtk_order(grid.pressure_numpy()[None]).astype(real),
+        "vorticity": _vtk_order(omega[None]).astype(real),
         "level": np.zeros(grid.n_cells, dtype=np.uint8),
         "vtkGhostType": np.zeros(grid.n_cells, dtype=np.uint8)})
 
@@ -198,13 +203,24 @@ def read_snapshot(path: str | os.PathLike, names=("vorticity", "level")) -> dict
         kind = kind.decode() if isinstance(kind, bytes) else kind
         if kind != "OverlappingAMR":
             raise InputError(p, "/VTKHDF", f"attribute Type is {kind!r}, not 'OverlappingAMR'")
+        if "Origin" not in root.attrs or "Level0" not in root:
+            raise InputError(p, "/VTKHDF", "no Origin attribute or no Level0 group")
         levels, l = [], 0
         while f"Level{l}" in root:
-            g = root[f"Level{l}"]
-            lv = {"h": float(np.asarray(g.attrs["Spacing"])[0]),
-                  "boxes": np.asarray(g["AMRBox"], dtype=np.int64).reshape(-1, 6)}
+            where = f"/VTKHDF/Level{l}"
+            g = root[where]
+            if "Spacing" not in g.attrs or "AMRBox" not in g:
+                raise InputError(p, where, "no Spacing attribute or no AMRBox dataset")
+            boxes = np.asarray(g["AMRBox"], dtype=np.int64).reshape(-1, 6)
+            lv = {"h": float(np.asarray(g.attrs["Spacing"])[0]), "boxes": boxes}
+            n_cells = int(np.prod(boxes[:, 1::2] - boxes[:, ::2] + 1, axis=1).sum())
             for name in names:
+                if f"CellData/{name}" not in g:
+                    raise InputError(p, f"{where}/CellData/{name}", "missing")
                 lv[name] = np.asarray(g["CellData"][name])
+                if len(lv[name]) != n_cells:
+                    raise InputError(p, f"{where}/CellData/{name}", f"has {len(lv[name])} "
+                                     f"values for the {n_cells} cells of the AMR boxes")
             levels.append(lv)
             l += 1
         meta = f.get("tifish")
