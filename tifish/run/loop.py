@@ -247,6 +247,17 @@ class FlowRun:
         data["grid/cells"] = np.full((n, 1), int(np.prod(self.domain.shape)))
         return data
 
+    # --- flow snapshots ------------------------------------------------------------------
+    def write_flow(self, path) -> None:
+        """The flow on every level at the last output time, with the skin, as a VTKHDF
+        OverlappingAMR file (`tifish.io.amr_vtkhdf.write_snapshot`)."""
+        from tifish.body.skin import skin_mesh
+        from tifish.io.amr_vtkhdf import write_snapshot
+
+        t = float(self.output_times[self.next_output - 1])
+        write_snapshot(self.solver, path, t, skin=skin_mesh(self.stress_kinematics(), t,
+                                                            n_around=24, n_along=60))
+
     # --- live view -----------------------------------------------------------------------
     def log_frame(self, logger) -> None:
         """Send the last sampled frame to a `tifish.viz.stream.FrameLogger`."""
@@ -270,7 +281,12 @@ class FlowRun:
                          vorticity=self.midplane_vorticity(t), boxes=[(lo, hi)],
                          arrows=(centre[::4], f_world[::4] * scale),
                          total_force=self.frames["total_force"][-1],
-                         moment_mid=moment_mid)
+                         moment_mid=moment_mid, level_boxes=self.level_boxes())
+
+    def level_boxes(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Per refinement level, the (lower, upper) corners (nb, 3) m of its blocks (none on
+        one uniform grid: ``grid/extent`` shows it)."""
+        return []
 
     def _vorticity_grid(self):
         """The dense grid the live view's vorticity slice is taken from."""
