@@ -9,10 +9,11 @@
 | paper  | 4 × 4          | 15.1 µm         | 2 ℓ    | fixed 0.5 µs       | 0.25 ms |
 
 (ℓ = 3.8 mm for the cell sizes in brackets.) Presets with levels > 1 run on a refined
-hierarchy (`tifish.run.refined_loop`) that is fixed in time: each finer level covers the box
-the body sweeps over the whole run (adaptive regridding, which would follow the body and
-its vorticity with the `vorticity_thresholds`, is not built yet, so the thresholds are
-recorded but unused). `paper` is a GPU job: `tifish simulate --dry-run` estimates it. A TOML file overrides any field: ``[simulation]`` keys with the
+hierarchy. With `vorticity_thresholds` (one per refined level, 1/s: level l+1 where level
+l's |ω| exceeds the l-th; `refined` 25, 250; `paper` 1, 25, 250 as the paper) it adapts:
+the finest level follows the body, the others its vorticity (`tifish.run.adaptive_loop`).
+Without them (an empty list in TOML) each finer level covers the box the body sweeps over
+the whole run, fixed in time (`tifish.run.refined_loop`). `paper` is a GPU job: `tifish simulate --dry-run` estimates it. A TOML file overrides any field: ``[simulation]`` keys with the
 field names below, e.g. ``finest_cell = 1e-4`` or ``output_interval = 5e-4``.
 """
 from __future__ import annotations

@@ -34,16 +34,18 @@ FINEST_PAD = 6
 STRESS_STENCIL = 4
 
 
-def motion_hierarchy(kin, cfg, t_start: float, t_end: float, block: int = 8):
+def motion_hierarchy(kin, cfg, t_start: float, t_end: float, block: int = 8,
+                     span: tuple[float, float] | None = None):
     """(Hierarchy, level-0 Domain) for the preset ``cfg`` (levels, refine_ratio, finest cell,
-    margin) over the body's motion from t_start to t_end (s)."""
+    margin): level 0 over the body's motion from t_start to t_end (s), the finer levels over
+    the box it sweeps in ``span`` (default the same times)."""
     from tifish.amr.hierarchy import Hierarchy
 
     r, n_levels = int(cfg.refine_ratio), int(cfg.levels)
     h_f = cfg.cell_size(kin.length)
     h0 = h_f * r ** (n_levels - 1)
     dom = motion_domain(kin, h0, cfg.margin * kin.length, t_end)
-    lo, hi = swept_box(kin, t_start, t_end)
+    lo, hi = swept_box(kin, *(span or (t_start, t_end)))
     boxes, h = [], h_f
     lo, hi = lo - FINEST_PAD * h_f, hi + FINEST_PAD * h_f
     for _ in range(n_levels - 1):                 # finest first
@@ -74,8 +76,15 @@ class RefinedFlowRun(FlowRun):
         return dom
 
     def _make_solver(self, h: float):
-        from tifish.amr.flow import AMRFlow
         from tifish.amr.patch import FinestPatch
+
+        flow = self._amr_flow()
+        self.patch = FinestPatch(flow)
+        return flow
+
+    def _amr_flow(self, hier=None, reuse=None):
+        """An `AMRFlow` on ``hier`` (default the run's hierarchy) in the closed box."""
+        from tifish.amr.flow import AMRFlow
         from tifish.flow.boundary import Boundary
         from tifish.flow.grid import real_type
 
@@ -83,11 +92,9 @@ class RefinedFlowRun(FlowRun):
         speed = float(np.max(np.linalg.norm(self.kin.centreline_world(t, 1), axis=-1)))
         # the uniform run's criterion rms(h ∇·u) ≤ tol · rms|u| with the body's speed as the
         # velocity scale (most of the box is at rest)
-        flow = AMRFlow(self.hier, real_type(), self.cfg.density, self.cfg.viscosity,
+        return AMRFlow(hier or self.hier, real_type(), self.cfg.density, self.cfg.viscosity,
                        tolerance=self.cfg.pressure_tolerance, velocity_scale=max(speed, 1e-6),
-                       boundary=Boundary.closed_box())
-        self.patch = FinestPatch(flow)
-        return flow
+                       boundary=Boundary.closed_box(), reuse=reuse)
 
     def _forcing(self, body):
         from tifish.amr.patch import FinestLevelBody
@@ -116,9 +123,14 @@ class RefinedFlowRun(FlowRun):
         return checkpoint.capture(self.solver)
 
     def _restore_solver(self, arrays: dict[str, np.ndarray]) -> None:
+        self._restore_into(self.solver, arrays)
+
+    @staticmethod
+    def _restore_into(flow, arrays: dict[str, np.ndarray]) -> None:
         from tifish.amr import checkpoint
 
-        checkpoint.restore(self.solver, arrays)
+        checkpoint.restore(flow, {k: v for k, v in arrays.items()
+                                  if not k.startswith("amr:")})
 
     def _fluid_datasets(self, n: int) -> dict[str, np.ndarray]:
         data = super()._fluid_datasets(n)

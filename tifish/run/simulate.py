@@ -243,6 +243,10 @@ def build_run(kin, cfg, free: bool = False, six_dof: bool = False):
         from tifish.run.free_loop import FreeFlowRun
 
         return FreeFlowRun(kin, cfg, six_dof=six_dof)
+    if cfg.levels > 1 and cfg.vorticity_thresholds:
+        from tifish.run.adaptive_loop import AdaptiveFlowRun
+
+        return AdaptiveFlowRun(kin, cfg)
     if cfg.levels > 1:
         from tifish.run.refined_loop import RefinedFlowRun
 

@@ -1,0 +1,79 @@
+"""`simulate` on an adaptive hierarchy (`tifish.run.adaptive_loop`) against the fixed refined
+run (a second method), and a resume across regrids against the uninterrupted run."""
+import numpy as np
+import pytest
+
+import tifish
+
+pytest.importorskip("taichi")
+
+
+def _kin():
+    from tifish.body.kinematics import BodyKinematics
+    from tifish.synth.steady import steady_swimmer
+
+    tifish.init(arch="cpu", precision="f64", quiet=True)
+    return BodyKinematics(steady_swimmer(cycles=0.5, stations=41))
+
+
+def _cfg(**extra):
+    from tifish.run.config import load_preset
+
+    return load_preset("ci", None, cells_per_length=20.0, margin=1.0, levels=2,
+                       refine_ratio=2, **extra)
+
+
+def _finish(run):
+    while not run.finished:
+        run.advance_to_next_output()
+    return run.results()
+
+
+def test_the_adaptive_run_gives_the_fixed_hierarchys_loads():
+    """Level 1 around the body at each regrid (and where |ω| > 50 1/s) against level 1 over
+    the whole swept box: the body sees the same finest faces, so the same loads (measured:
+    2.6e-5 of the peak |M| over 2 ms)."""
+    from tifish.run.adaptive_loop import AdaptiveFlowRun
+    from tifish.run.refined_loop import RefinedFlowRun
+
+    kin = _kin()
+    a = AdaptiveFlowRun(kin, _cfg(duration=0.002, vorticity_thresholds=(50.0,)))
+    f = RefinedFlowRun(kin, _cfg(duration=0.002))
+    ra, rf = _finish(a), _finish(f)
+    assert a.steps == f.steps
+    M_a, M_f = ra["beam/M"], rf["beam/M"]
+    assert np.linalg.norm(M_a - M_f) <= 1e-3 * np.linalg.norm(M_f)
+    assert ra["grid/cells"].shape == (len(a.output_times), 2)
+    assert a.adapt.regrids >= 1
+
+
+def test_a_resume_across_regrids_finishes_bit_for_bit(monkeypatch):
+    from tifish.run import adaptive_loop
+    from tifish.run.adaptive_loop import AdaptiveFlowRun
+
+    from tifish.amr import adapt
+
+    # a plan every 3 steps, each for one interval (the hierarchy the resumed run rebuilds is
+    # the adapted one, not its own first; the plans after the resume follow the saved clock)
+    monkeypatch.setattr(adaptive_loop, "MAX_INTERVAL", 3)
+    monkeypatch.setattr(adapt, "LOOKAHEAD", 1)
+    kin = _kin()
+    cfg = _cfg(duration=0.0015, vorticity_thresholds=(50.0,))
+    original = AdaptiveFlowRun(kin, cfg)
+    for _ in range(2):
+        original.advance_to_next_output()
+    arrays, meta = original.capture()
+    plans = len(original.adapt.history)
+    assert original.adapt.regrids >= 1 and plans >= 3
+    resumed = AdaptiveFlowRun(kin, cfg)
+    assert not np.array_equal(resumed.hier.levels[1].blocks, original.hier.levels[1].blocks)
+    resumed.restore(arrays, meta)
+    assert np.array_equal(resumed.hier.levels[1].blocks, original.hier.levels[1].blocks)
+    a, b = _finish(original), _finish(resumed)
+    assert len(original.adapt.history) > plans
+    assert resumed.adapt.regrids == original.adapt.regrids
+    assert [h["step"] for h in resumed.adapt.history] == [
+        h["step"] for h in original.adapt.history[plans:]]
+    assert sorted(a) == sorted(b)
+    for key in a:
+        np.testing.assert_array_equal(a[key], b[key], err_msg=key)
