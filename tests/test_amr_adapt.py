@@ -90,7 +90,8 @@ def test_a_moving_cloud_stays_on_the_finest_level_through_regrids():
 
     def points(t):
         return np.array([2.0, 2.0, 3.0]) + cloud + speed * t
-    a = Adaptive(TagRule((np.inf,), body_pad=4, buffer=4), points, float(np.linalg.norm(speed)))
+    a = Adaptive(TagRule((np.inf,), body_pad=4, buffer=4), points, float(np.linalg.norm(speed)),
+                 max_interval=10)
     dt = 0.02
     rebuilt = 0
     for _ in range(150):

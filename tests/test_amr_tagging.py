@@ -40,10 +40,10 @@ def test_body_blocks_hold_every_cell_within_the_pad_of_a_point():
             if np.all(np.abs(g + 0.5 - s) <= pad + 0.5):
                 want.add(tuple(g // 8))
     assert want <= got
-    # and nothing farther than pad + one block
+    # and nothing farther than the pad, the binning cube (block/2) and half a block
     for b in got:
         centre = (np.asarray(b) + 0.5) * 8
-        assert np.min(np.max(np.abs(pts / h - centre), axis=1)) <= pad + 4 + 1e-9
+        assert np.min(np.max(np.abs(pts / h - centre), axis=1)) <= pad + 4 + 4 + 1e-9
 
 
 def test_a_body_at_the_wall_is_refused_and_wall_vorticity_is_dropped():

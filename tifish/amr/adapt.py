@@ -2,10 +2,10 @@
 the body that follows it.
 
 Cadence rule. Between two regrids nothing may leave the region it was tagged in: the body
-is tagged at every position it will take until the next regrid (its motion is prescribed),
-and vorticity moves with the flow, at most ``u_max`` (the largest Σ_a |u_a| over the
-composite grid, a bound of the speed), so a vorticity tag's buffer of ``buffer`` cells of
-the finest level holds it for
+is tagged at every position it will take until the next regrid (its motion is prescribed,
+so its speed does not enter), and vorticity moves with the flow, at most ``u_max`` (the
+largest Σ_a |u_a| over the composite grid, a bound of the speed), so a vorticity tag's
+buffer of ``buffer`` cells of the finest level holds it for
 
     N = floor(buffer · h_f / (u_max · dt))   steps (at least 1, at most ``max_interval``).
 
@@ -75,8 +75,9 @@ class Adaptive:
         self.history: list[dict] = []
 
     def swept_points(self, t0: float, t1: float, h: float) -> np.ndarray:
-        """The body's points at times from t0 to t1, at most h/2 of travel apart."""
-        n = max(2, int(math.ceil(self.speed * (t1 - t0) / (0.5 * h))) + 1)
+        """The body's points at times from t0 to t1, at most `SAMPLE_TRAVEL` finest cells of
+        travel apart (the tagging pad is grown by as much)."""
+        n = max(2, int(math.ceil(self.speed * (t1 - t0) / (SAMPLE_TRAVEL * h))) + 1)
         return np.concatenate([self.points(t) for t in np.linspace(t0, t1, n)])
 
     def due(self, flow) -> bool:
@@ -87,11 +88,13 @@ class Adaptive:
         ``reach`` intervals: the body's positions that far ahead, vorticity buffers that
         many times wider."""
         h = flow.hier.finest.h
-        u_max = max(flow.max_speed_sum(), self.speed)
+        # the body is tagged where it will be: only the vorticity needs the buffer
+        u_max = flow.max_speed_sum()
         n = regrid_interval(u_max, dt, h, self.rule.buffer, self.max_interval)
         pts = self.swept_points(flow.time, flow.time + reach * (n + 1) * dt, h)
         tags = tagged_cells(flow, self.rule.thresholds)
-        rule = replace(self.rule, buffer=self.rule.buffer * reach)
+        rule = replace(self.rule, buffer=self.rule.buffer * reach,
+                       body_pad=self.rule.body_pad + SAMPLE_TRAVEL)
         return adapted_hierarchy(flow.hier, tags, pts, rule), pts, n
 
     def patch_lo(self, flow, pts: np.ndarray, shape) -> np.ndarray:
@@ -128,6 +131,8 @@ class Adaptive:
 
 #: Intervals a rebuilt hierarchy plans for.
 LOOKAHEAD = 3
+#: Finest cells a body point moves between two of the times it is tagged at.
+SAMPLE_TRAVEL = 2
 
 
 def holds(have, need) -> bool:

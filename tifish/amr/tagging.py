@@ -37,17 +37,35 @@ class TagRule:
     nesting: int = 2
 
 
+def unique_rows(a: np.ndarray) -> np.ndarray:
+    """The distinct rows of an integer array (m, k), sorted (one 1-D sort of linear keys:
+    np.unique(axis=0) sorts rows lexicographically, minutes for millions of points)."""
+    a = np.asarray(a, dtype=np.int64).reshape(len(a), -1)
+    if len(a) == 0:
+        return a
+    lo = a.min(0)
+    span = a.max(0) - lo + 1
+    key = np.zeros(len(a), dtype=np.int64)
+    for j in range(a.shape[1]):
+        key = key * span[j] + (a[:, j] - lo[j])
+    _, first = np.unique(key, return_index=True)
+    return a[first]
+
+
 def box_blocks(lo: np.ndarray, hi: np.ndarray, block: int) -> np.ndarray:
     """Unique block coordinates (m, 3) covering the cell boxes lo..hi (inclusive, (n, 3))."""
-    lo_b, hi_b = np.floor_divide(lo, block), np.floor_divide(hi, block)
-    if len(lo_b) == 0:
+    if len(lo) == 0:
         return np.zeros((0, 3), dtype=np.int64)
+    # many boxes share their block range (points close together): one per range
+    ranges = unique_rows(np.concatenate([np.floor_divide(lo, block),
+                                         np.floor_divide(hi, block)], axis=1))
+    lo_b, hi_b = ranges[:, :3], ranges[:, 3:]
     span = int(np.max(hi_b - lo_b)) + 1
     out = []
     for d in np.ndindex(span, span, span):
         b = lo_b + np.asarray(d)
         out.append(b[np.all(b <= hi_b, axis=1)])
-    return np.unique(np.concatenate(out), axis=0)
+    return unique_rows(np.concatenate(out))
 
 
 def inside(blocks: np.ndarray, counts: np.ndarray, periodic) -> tuple[np.ndarray, np.ndarray]:
@@ -65,15 +83,19 @@ def inside(blocks: np.ndarray, counts: np.ndarray, periodic) -> tuple[np.ndarray
 
 def body_blocks(points: np.ndarray, origin: np.ndarray, h: float, block: int, pad: int,
                 counts: np.ndarray, periodic) -> np.ndarray:
-    """Blocks of the finest level (spacing h) within ``pad`` cells of ``points`` (P, 3) m."""
+    """Blocks of the finest level (spacing h) holding every cell within ``pad`` cells of
+    ``points`` (P, 3) m (the points are first binned into cubes of block/2 cells, and each
+    cube's cells grown by the pad: a superset, at a cost that does not grow with P)."""
     s = (np.asarray(points, dtype=np.float64).reshape(-1, 3) - origin) / h
-    lo = np.floor(s - pad).astype(np.int64)
-    hi = np.floor(s + pad).astype(np.int64)
+    q = max(block // 2, 1)
+    cube = unique_rows(np.floor_divide(np.floor(s).astype(np.int64), q))
+    lo = cube * q - pad
+    hi = cube * q + q - 1 + pad
     b, keep = inside(box_blocks(lo, hi, block), counts, periodic)
     if not keep.all():
         raise ValueError("the body comes within reach of the box's sides: the finest level "
                          "cannot follow it there; enlarge the box (its margin)")
-    return np.unique(b, axis=0)
+    return unique_rows(b)
 
 
 def vorticity_blocks(G: np.ndarray, r: int, block: int, buffer: int, counts: np.ndarray,
@@ -83,7 +105,7 @@ def vorticity_blocks(G: np.ndarray, r: int, block: int, buffer: int, counts: np.
     G = np.asarray(G, dtype=np.int64).reshape(-1, 3)
     b, keep = inside(box_blocks(G * r - buffer, G * r + r - 1 + buffer, block), counts,
                      periodic)
-    return np.unique(b[keep], axis=0) if keep.any() else np.zeros((0, 3), dtype=np.int64)
+    return unique_rows(b[keep]) if keep.any() else np.zeros((0, 3), dtype=np.int64)
 
 
 def nesting_blocks(fine_blocks: np.ndarray, fine_block: int, r: int, block: int, margin: int,
@@ -96,7 +118,7 @@ def nesting_blocks(fine_blocks: np.ndarray, fine_block: int, r: int, block: int,
     if not keep.all():
         raise ValueError("a refined level's nesting margin reaches the box's sides; "
                          "enlarge the box (its margin)")
-    return np.unique(b, axis=0)
+    return unique_rows(b)
 
 
 def adapted_hierarchy(hier: Hierarchy, tagged_cells: list, body_points: np.ndarray,
@@ -119,7 +141,7 @@ def adapted_hierarchy(hier: Hierarchy, tagged_cells: list, body_points: np.ndarr
         else:
             parts.append(nesting_blocks(blocks[l + 1], levels[l + 1].block, r, lay.block,
                                         rule.nesting, counts, hier.periodic))
-        blocks[l] = np.unique(np.concatenate(parts), axis=0)
+        blocks[l] = unique_rows(np.concatenate(parts))
     return Hierarchy(levels[0].cells, levels[0].h, refine_ratio=r, block=levels[-1].block,
                      ghost=levels[0].ghost, periodic=hier.periodic,
                      fine_blocks=blocks[1:], origin=hier.origin)

@@ -7,7 +7,7 @@ the run goes (`tifish.amr.adapt.Adaptive`):
 - level 0 covers the motion's box plus the preset's margin, as before; the first hierarchy
   covers the body at the first frame and is adapted before the first step;
 - before a step that is due, the finest level is tagged around the body's immersed-boundary
-  points and skin samples at every time until the next regrid (the motion is prescribed),
+  points at every time until the next regrid (the motion is prescribed),
   with `FINEST_PAD` cells, and level l+1 wherever level l's |ω| exceeds the preset's
   threshold for it (1/s); buffers, nesting and the cadence rule are those of
   `tifish.amr.tagging` and `tifish.amr.adapt`;
@@ -80,8 +80,9 @@ class AdaptiveFlowRun(RefinedFlowRun):
         return tuple(int(math.ceil(e / h)) + 2 * pad for e in extent)
 
     def _body_points(self, t: float) -> np.ndarray:
-        """The immersed boundary's points and the skin stress samples at t, (P, 3) m."""
-        return np.concatenate([self.cloud.positions(t), self.stress.skin.surface(t).centres])
+        """The immersed boundary's points at t, (P, 3) m (the skin stress samples lie within
+        the skin offset of the outer ones, well inside the tagging pad)."""
+        return self.cloud.positions(t)
 
     # --- the loop's hooks --------------------------------------------------------------
     def _step(self, dt: float) -> None:

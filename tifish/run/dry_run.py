@@ -57,12 +57,6 @@ def dry_run(sequence_path: str | os.PathLike, preset: str = "ci", arch: str = "a
     t0 = time.perf_counter()
     run = build_run(BodyKinematics(seq), cfg)
     build_s = time.perf_counter() - t0
-    if cfg.levels > 1:
-        cells = [int(c) for c in run.hier.active_cells_per_level()]
-        h = [float(lay.h) for lay in run.hier.levels]
-    else:
-        cells = [int(np.prod(run.domain.shape))]
-        h = [float(run.domain.h)]
     dt = float(run.time_step())
     times = []
     for i in range(steps + 1):
@@ -76,9 +70,25 @@ def dry_run(sequence_path: str | os.PathLike, preset: str = "ci", arch: str = "a
             times.append(time.perf_counter() - t)
     step_s = float(np.median(times))
     n_steps = int(np.ceil((run.t_end - run.t_start) / dt))
+    # an adaptive run has regridded before its first step: its first frame's hierarchy
+    if cfg.levels > 1:
+        cells = [int(c) for c in run.hier.active_cells_per_level()]
+        h = [float(lay.h) for lay in run.hier.levels]
+    else:
+        cells = [int(np.prod(run.domain.shape))]
+        h = [float(run.domain.h)]
+    regrid = {}
+    adapt = getattr(run, "adapt", None)
+    if adapt is not None and adapt.history:
+        # the first regrid's cost, once per interval of the cadence rule
+        every = max(int(adapt.history[0]["interval"]), 1)
+        regrid = {"regrid_s": adapt.wall, "regrid_every": every,
+                  "regrid_share": adapt.wall / every / (step_s + adapt.wall / every)}
     return {"preset": cfg.name, "levels": int(cfg.levels), "cells_per_level": cells,
             "cell_size_per_level": h, "active_cells": int(sum(cells)),
             "memory_bytes": flow_bytes(run.solver), "dt": dt, "steps": n_steps,
-            "step_s": step_s, "estimated_wall_s": step_s * n_steps, "build_s": build_s,
+            "step_s": step_s, "build_s": build_s,
+            "estimated_wall_s": (step_s + regrid.get("regrid_s", 0.0)
+                                 / regrid.get("regrid_every", 1)) * n_steps, **regrid,
             "arch": f"{info['arch']} ({info['backend']}, {info['precision']})",
             "fixed_dt": cfg.dt is not None}
