@@ -72,6 +72,7 @@ class Adaptive:
         self.next_step = 0
         self.regrids = 0
         self.wall = 0.0
+        self.timings = {"plan": 0.0, "rebuild": 0.0, "patch": 0.0}
         self.history: list[dict] = []
 
     def swept_points(self, t0: float, t1: float, h: float) -> np.ndarray:
@@ -117,10 +118,17 @@ class Adaptive:
         new = flow
         if changed:
             hier, pts, _ = self.plan(flow, dt, LOOKAHEAD)
+            t1 = time.perf_counter()
+            self.timings["plan"] += t1 - t0
             new = regrid(flow, hier)
             new.forcings = flow.forcings
+            self.timings["rebuild"] += time.perf_counter() - t1
+        else:
+            self.timings["plan"] += time.perf_counter() - t0
+        t2 = time.perf_counter()
         if patch is not None and (changed or not patch.holds(pts, self.margin)):
             patch.bind(new, self.patch_lo(new, pts, patch.grid.shape))
+        self.timings["patch"] += time.perf_counter() - t2
         self.next_step = flow.step_count + n
         self.regrids += int(changed)
         self.wall += time.perf_counter() - t0

@@ -7,7 +7,8 @@ the same region, so the same cells; the cost per active cell and the bytes). Fig
 and the immersed boundary (none in this case: 0), bytes per active cell (the level arrays,
 ghosts included, and the tables), and the uniform `FlowSolver`'s ns per cell per step in the
 same run on a periodic box of the finest spacing with about as many cells as the hierarchy
-has active cells (``uniform_ns_per_cell_step``, ``ratio``).
+has active cells (``uniform_ns_per_cell_step``, ``ratio``); ``moving``: the towed sphere of
+`amr-moving` on its adaptive hierarchy, with the shares of tagging and regridding.
 """
 from __future__ import annotations
 
@@ -114,8 +115,27 @@ def run(quick: bool = False) -> dict:
                              "bytes_per_active_cell": other["bytes_per_active_cell"],
                              "ratio_to_block_8": other["t_step"] / other["n_active"]
                              / (main["t_step"] / n_act)},
-                "precision": runtime.current()["precision"]})
+                "precision": runtime.current()["precision"],
+                "moving": moving(quick)})
     return out
+
+
+def moving(quick: bool = False) -> dict:
+    """The towed sphere of `amr-moving` (quick preset, 1 D/U; quick: 0.5 D/U) on its
+    adaptive hierarchy: the shares of the run's wall time spent planning (vorticity,
+    tagging), rebuilding (tables, the regrid transfer) and moving the body's box; regrids,
+    active cells per level, ns per active cell per step."""
+    from tifish.validate import amr_moving
+
+    cfg = dict(amr_moving.PRESETS["quick"], t_end=0.5 if quick else 1.0, average=0.25)
+    r = amr_moving.sphere_run(cfg, towed=True)
+    wall = r["wall_s"]
+    cells = int(sum(r["cells_per_level"]))
+    return {"regrid_share": r["regrid_wall_s"] / wall,
+            "shares": {k: v / wall for k, v in r["regrid_timings"].items()},
+            "regrids": r["regrids"], "steps": r["steps"],
+            "active_cells_per_level": r["cells_per_level"],
+            "ns_per_active_cell_step": (wall - r["regrid_wall_s"]) / r["steps"] / cells * 1e9}
 
 
 def amr_tgv_uniform_field(grid):

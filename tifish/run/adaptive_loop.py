@@ -59,6 +59,7 @@ class AdaptiveFlowRun(RefinedFlowRun):
         shape = self._patch_shape(speed, flow.hier.finest.h)
         self.patch = FinestPatch(flow, lo=np.zeros(3, dtype=np.int64), hi=np.asarray(shape))
         self._cells: list = []
+        self._adapted = False
         return flow
 
     def _patch_shape(self, speed: float, h: float) -> tuple[int, int, int]:
@@ -87,14 +88,20 @@ class AdaptiveFlowRun(RefinedFlowRun):
     # --- the loop's hooks --------------------------------------------------------------
     def _step(self, dt: float) -> None:
         if self.adapt.due(self.solver):
-            self._use(self.adapt.regrid(self.solver, dt, self.patch))
+            self._regrid(dt)
         self.solver.step(dt)
+
+    def _regrid(self, dt: float) -> None:
+        self._use(self.adapt.regrid(self.solver, dt, self.patch))
+        self._adapted = True
 
     def _use(self, flow) -> None:
         self.solver = flow
         self.hier = flow.hier
 
     def _sample(self, t: float) -> None:
+        if not self._adapted:      # the first frame, sampled before any step
+            self._regrid(self.time_step())
         super()._sample(t)
         self._cells.append(self.hier.active_cells_per_level())
 
@@ -129,6 +136,7 @@ class AdaptiveFlowRun(RefinedFlowRun):
         self._use(flow)
         self.patch.bind(flow, arrays["amr:patch_lo"])
         self.adapt.next_step = int(arrays["amr:next_step"])
+        self._adapted = True
         self.adapt.regrids = int(arrays["amr:regrids"])
         self._cells = [list(map(int, c)) for c in arrays["amr:cells"]]
 

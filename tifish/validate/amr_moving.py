@@ -135,7 +135,7 @@ def sphere_run(cfg: dict, towed: bool, log_every: int = 0) -> dict:
     regrid_jump = float(np.max(jumps[at_regrid & late], initial=0.0)) / abs(cd_mean)
     step_jump = float(np.max(jumps[~at_regrid & late], initial=0.0)) / abs(cd_mean)
     return {"cd": cd_mean, "steps": steps, "wall_s": wall, "regrids": adapt.regrids,
-            "regrid_wall_s": adapt.wall, "body_outside_finest": outside,
+            "regrid_wall_s": adapt.wall, "regrid_timings": dict(adapt.timings), "body_outside_finest": outside,
             "regrid_jump": regrid_jump, "step_jump": step_jump, "regrid_div": regrid_div,
             "max_div": flow.max_divergence() * h / U,
             "cells_per_level": flow.hier.active_cells_per_level(),

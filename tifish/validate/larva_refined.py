@@ -1,0 +1,103 @@
+"""`tifish validate larva-refined`: the demo's steady swimmer (the kinematics of
+`larva-reference`) on the adaptive hierarchy at three finest cells, for grid convergence of
+the bending moments.
+
+Each run is `simulate --preset refined` (adaptive: the finest level follows the body, the
+coarser ones its vorticity; margin 2 ℓ) with the finest cell set: ``quick`` ℓ/32, ℓ/64 and
+ℓ/128 over one tail beat, ``full`` ℓ/64, ℓ/128 and ℓ/256 over two. Levels refine by 4 from a
+level 0 of ℓ/8 or ℓ/16 (ℓ/32 and ℓ/64: two levels, threshold 25 1/s; ℓ/128: three, 25 and
+250 1/s; ℓ/256: three from ℓ/16).
+
+Metrics per run (over its last tail beat, as `larva-reference`): ``peak_M``,
+``peak_M_s_over_L``, ``wave_speed_ratio`` (M over κ), ``fluid_power_mean`` (beat mean of
+∫ P_fluid ds, W), ``kinetic_power_rms``, ``beam_residual_rms``, ``tail_power_share`` (share
+of the beat-mean fluid power from the last 5 % of the body), active cells per level, wall
+time, regrids; across runs ``convergence_ratio`` = |M₂ − M₃| / |M₁ − M₂| on peak |M| (first
+order gives 0.5, second 0.25), ``finest_rel_diff`` = |M₂ − M₃| / M₃ and ``field_rel_diff``
+(the L2 difference of M(s, t) between the two finest runs over the last beat, relative to
+the finest's norm). The issue's power balance (fluid energy budget against the body's
+power) is not computed here (not built).
+"""
+from __future__ import annotations
+
+import os
+import tempfile
+import time
+
+import numpy as np
+
+from tifish.validate.larva_reference import FREQUENCY, reference_metrics
+
+PRESETS = {
+    "quick": {"cells": (32.0, 64.0, 128.0), "cycles": 1.0},
+    "full": {"cells": (64.0, 128.0, 256.0), "cycles": 2.0},
+}
+#: (levels, vorticity thresholds 1/s) per finest cells per body length
+LEVELS = {32.0: (2, (25.0,)), 64.0: (2, (25.0,)), 128.0: (3, (25.0, 250.0)),
+          256.0: (3, (25.0, 250.0))}
+
+
+def beat_metrics(res) -> dict:
+    """Per-run metrics over the last tail beat (module docstring)."""
+    time_ = res["time"]
+    s = res["s"]
+    last = time_ >= time_[-1] - 1.0 / FREQUENCY - 1e-12
+    t = time_[last]
+    span = t[-1] - t[0]
+    fluid = np.trapezoid(res["power/fluid"][last], s, axis=1)       # W, per frame
+    kinetic = np.trapezoid(res["power/kinetic"][last], s, axis=1)
+    per_length = np.trapezoid(res["power/fluid"][last], t, axis=0) / span
+    tail = s >= 0.95 * s[-1]
+    total = np.trapezoid(per_length, s)
+    base = reference_metrics(res)
+    return {"peak_M": base["M_peak"], "peak_M_s_over_L": base["peak_M_s_over_L"],
+            "wave_speed_ratio": base["M_wave_speed_over_curvature_wave_speed"],
+            "fluid_power_mean": float(np.trapezoid(fluid, t) / span),
+            "kinetic_power_rms": float(np.sqrt(np.trapezoid(kinetic ** 2, t) / span)),
+            "beam_residual_rms": base["residual_rms"],
+            "tail_power_share": float(np.trapezoid(per_length[tail], s[tail]) / total)
+            if total != 0 else float("nan"),
+            "cells_per_level": [int(c) for c in res["grid/cells"][-1]]}
+
+
+def run(preset: str = "quick") -> dict:
+    from tifish.io.results import read_results
+    from tifish.io.sequence import write_sequence
+    from tifish.run.simulate import simulate
+    from tifish.synth.steady import steady_swimmer
+
+    if preset not in PRESETS:
+        raise ValueError(f"larva-refined: preset must be one of {sorted(PRESETS)}")
+    p = PRESETS[preset]
+    runs, per_run = [], []
+    with tempfile.TemporaryDirectory() as tmp:
+        seq_path = os.path.join(tmp, "steady.h5")
+        write_sequence(seq_path, steady_swimmer(frequency=FREQUENCY, cycles=p["cycles"]))
+        for cells in p["cells"]:
+            levels, thresholds = LEVELS[cells]
+            out = os.path.join(tmp, f"r{cells:g}.h5")
+            t0 = time.perf_counter()
+            simulate(seq_path, out, preset="refined", arch="auto", quiet=True,
+                     overrides={"cells_per_length": cells, "levels": levels,
+                                "vorticity_thresholds": list(thresholds),
+                                "checkpoint_every": 1e9})
+            res = read_results(out)
+            m = beat_metrics(res)
+            m.update({"cells_per_length": cells, "levels": levels,
+                      "wall_s": time.perf_counter() - t0})
+            runs.append(res)
+            per_run.append(m)
+    M1, M2, M3 = (m["peak_M"] for m in per_run)
+    last = runs[-1]["time"] >= runs[-1]["time"][-1] - 1.0 / FREQUENCY - 1e-12
+    fine, mid = runs[-1]["beam/M"][last], runs[-2]["beam/M"][last]
+    metrics = {"runs": per_run,
+               "convergence_ratio": abs(M2 - M3) / max(abs(M1 - M2), 1e-300),
+               "finest_rel_diff": abs(M2 - M3) / M3,
+               "field_rel_diff": float(np.linalg.norm(fine - mid) / np.linalg.norm(fine)),
+               "wave_speed_ratio": per_run[-1]["wave_speed_ratio"]}
+    reference = {"convergence_ratio_max": 0.5, "finest_rel_diff_max": 0.05,
+                 "field_rel_diff_max": 0.05, "wave_speed_ratio_paper": 2.15,
+                 "source": "Voesenek et al. 2020 (fluid power dominates the resultant)"}
+    passed = (metrics["convergence_ratio"] <= 0.5 and metrics["finest_rel_diff"] <= 0.05
+              and metrics["field_rel_diff"] <= 0.05)
+    return {"metrics": metrics, "reference": reference, "passed": bool(passed)}
