@@ -30,8 +30,9 @@ import taichi as ti
 from tifish.amr import device
 from tifish.amr.bottom import DirectBottom
 from tifish.amr.ghosts import build_ghost_table, split_by_colour
-from tifish.amr.hierarchy import Hierarchy, level0_block
+from tifish.amr.hierarchy import Hierarchy
 from tifish.amr.layout import LevelLayout
+from tifish.amr.mg_level import MGLevel as _MGLevel, coarse_chain
 from tifish.amr.transfer import prolongation_table, reflux_table, restriction_table
 from tifish.kernels import amr as K
 
@@ -39,27 +40,6 @@ from tifish.kernels import amr as K
 #: Above this many cell updates per bottom solve (sweeps × cells) the coarsest level is
 #: factorised instead (about 10⁶: a 6×4×4 bottom takes 15 000, a 24×18×18 one 18 million).
 BOTTOM_SWEEP_CELLS = 1_000_000
-
-
-class _MGLevel:
-    """One multigrid level: a layout, its correction ``e``, right-hand side ``rhs`` and
-    scratch ``res``, and its tables to the ghost parent and the next coarser MG level."""
-
-    def __init__(self, layout: LevelLayout, dtype, amr_level: int, kind: str = "amr"):
-        self.layout = layout
-        self.amr_level = amr_level       # the refinement level this one serves
-        self.kind = kind                 # "amr", "half" (ratio-4 intermediate), "uniform"
-        self.e = device.level_array(layout, dtype)
-        self.rhs = device.level_array(layout, dtype)
-        self.res = device.level_array(layout, dtype)
-        self.ghost_parent: _MGLevel | None = None
-        self.coarse: _MGLevel | None = None
-        self.ghosts_face = self.ghosts_all = None
-        self.reflux = None
-
-    def args(self):
-        lv = self.layout
-        return lv.n_blocks, lv.block, lv.n, lv.ghost
 
 
 class CompositePoisson:
@@ -92,7 +72,7 @@ class CompositePoisson:
                 self.mg.append(_MGLevel(half, dtype, l, "half"))
         fresh = len(self.mg)
         if reuse is None:
-            self.mg.extend(self._coarse_chain(lv[0], dtype))
+            self.mg.extend(coarse_chain(lv[0], dtype))
         else:           # level 0 and the chain below it do not depend on the finer levels
             amr_mg[0] = reuse.levels[0]
             self.mg.extend(reuse.mg[reuse.mg.index(reuse.levels[0]):])
@@ -275,21 +255,6 @@ class CompositePoisson:
             self._smooth(m, self.post, 1.0)
         for l, m in enumerate(self.levels):
             K.axpby(m.e, m.e, z[l], 1.0, 0.0)
-
-    def _coarse_chain(self, lay0: LevelLayout, dtype) -> list:
-        """Uniform levels below level 0 (all blocks present), each coarser by 2, while
-        every side stays even: the uniform multigrid continues on the same block kernels."""
-        out, lay = [], lay0
-        while all(c % 4 == 0 for c in lay.cells) and min(lay.cells) >= 4:
-            cells = tuple(c // 2 for c in lay.cells)
-            # the largest even block that divides the coarser sides (they are even)
-            B = level0_block(cells, max(lay.block // 2, 2))
-            nb = np.asarray(cells) // B
-            blocks = np.stack(np.meshgrid(*[np.arange(k) for k in nb], indexing="ij"),
-                              -1).reshape(-1, 3)
-            lay = LevelLayout(2 * lay.h, cells, B, 1, blocks, lay.periodic)
-            out.append(_MGLevel(lay, dtype, 0, "uniform"))
-        return out
 
     def _bottom(self, m: _MGLevel) -> None:
         """The coarsest uniform level: Gauss-Seidel sweeps in one launch (a few cells; the
