@@ -204,9 +204,11 @@ def _dry_run(sequence, preset, arch, precision, config_path) -> None:
                 {"precision": precision} if precision else None)
     for l, (n, h) in enumerate(zip(d["cells_per_level"], d["cell_size_per_level"])):
         click.echo(f"level {l}: {n} active cells of {h * 1e6:.1f} µm")
-    if "regrid_s" in d:
-        click.echo(f"regrid: {d['regrid_s']:.3g} s (the first, compiles included) every "
-                   f"{d['regrid_every']} steps, {100 * d['regrid_share']:.0f} % of the time")
+    if "rebuild_s" in d:
+        share = d["regrid_per_step_s"] / (d["step_s"] + d["regrid_per_step_s"])
+        click.echo(f"regrid: a plan {d['plan_s']:.3g} s every {d['regrid_every']} steps, a "
+                   f"rebuild {d['rebuild_s']:.3g} s at most every third: about "
+                   f"{100 * share:.0f} % of the time")
     click.echo(f"{d['active_cells']} cells, {d['memory_bytes'] / 2**20:.0f} MiB of flow arrays; "
                f"dt {d['dt'] * 1e6:.3g} µs{' (fixed)' if d['fixed_dt'] else ' (at rest)'}, "
                f"{d['steps']} steps; {d['step_s']:.3g} s per step on {d['arch']}: about "

@@ -79,16 +79,36 @@ def dry_run(sequence_path: str | os.PathLike, preset: str = "ci", arch: str = "a
         h = [float(run.domain.h)]
     regrid = {}
     adapt = getattr(run, "adapt", None)
-    if adapt is not None and adapt.history:
-        # the first regrid's cost, once per interval of the cadence rule
-        every = max(int(adapt.history[0]["interval"]), 1)
-        regrid = {"regrid_s": adapt.wall, "regrid_every": every,
-                  "regrid_share": adapt.wall / every / (step_s + adapt.wall / every)}
+    if adapt is not None:
+        regrid = regrid_cost(run, dt)
     return {"preset": cfg.name, "levels": int(cfg.levels), "cells_per_level": cells,
             "cell_size_per_level": h, "active_cells": int(sum(cells)),
             "memory_bytes": flow_bytes(run.solver), "dt": dt, "steps": n_steps,
             "step_s": step_s, "build_s": build_s,
-            "estimated_wall_s": (step_s + regrid.get("regrid_s", 0.0)
-                                 / regrid.get("regrid_every", 1)) * n_steps, **regrid,
+            "estimated_wall_s": (step_s + regrid.get("regrid_per_step_s", 0.0)) * n_steps,
+            **regrid,
             "arch": f"{info['arch']} ({info['backend']}, {info['precision']})",
             "fixed_dt": cfg.dt is not None}
+
+
+def regrid_cost(run, dt: float) -> dict:
+    """An adaptive run's regrid cost, timed once more after its first (compiled) regrid: a
+    plan (tagging) every interval of the cadence rule, a rebuild (plan ahead, tables, the
+    transfer) every `tifish.amr.adapt.LOOKAHEAD` intervals at most."""
+    from tifish.amr.adapt import LOOKAHEAD, regrid_interval
+    from tifish.amr.regrid import regrid
+
+    adapt = run.adapt
+    t0 = time.perf_counter()
+    adapt.plan(run.solver, dt)
+    t1 = time.perf_counter()
+    # from rest the flow is slow: once it moves, the fluid by the body goes about as fast as
+    # the body's fastest point, which sets the interval
+    every = regrid_interval(adapt.speed, dt, run.hier.finest.h, adapt.rule.buffer,
+                            adapt.max_interval)
+    hier, _, _ = adapt.plan(run.solver, dt, LOOKAHEAD)
+    regrid(run.solver, hier)
+    t2 = time.perf_counter()
+    per_step = ((t1 - t0) + (t2 - t1) / LOOKAHEAD) / max(every, 1)
+    return {"plan_s": t1 - t0, "rebuild_s": t2 - t1, "regrid_every": int(every),
+            "regrid_per_step_s": per_step}
