@@ -110,3 +110,17 @@ def test_a_moving_cloud_stays_on_the_finest_level_through_regrids():
         f.step_count += 1
     assert rebuilt >= 2
     assert holds(f.hier.finest, f.hier.finest)
+
+
+def test_the_body_is_never_asked_for_after_the_motions_end():
+    asked = []
+
+    def points(t):
+        if t > 1.0 + 1e-12:
+            raise ValueError("time outside the sequence")
+        asked.append(t)
+        return np.zeros((1, 3)) + t
+
+    a = Adaptive(TagRule((np.inf,)), points, 1.0, t_end=1.0)
+    pts = a.swept_points(0.9, 1.3, 0.01)
+    assert max(asked) == 1.0 and len(pts) == len(asked)

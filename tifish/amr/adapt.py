@@ -58,17 +58,18 @@ def regrid_interval(u_max: float, dt: float, h_finest: float, buffer: int,
 class Adaptive:
     """Regrids a flow as the body moves and the vorticity spreads. rule: `TagRule`;
     points(t): the body's points (P, 3) m at time t (its immersed boundary and skin
-    samples); speed: the body's largest point speed (m/s) over the run; patch_shape: finest
-    cells of the body's box (its extent plus the travel between regrids and margins);
-    max_interval: steps between regrids at most."""
+    samples); speed: the body's largest point speed (m/s) over the run; max_interval: steps
+    between regrids at most; margin: finest cells between the points and the edge of the
+    body's box; t_end: the motion's end (s)."""
 
     def __init__(self, rule: TagRule, points, speed: float, max_interval: int = 50,
-                 margin: int = 3):
+                 margin: int = 3, t_end: float = math.inf):
         self.rule = rule
         self.points = points
         self.speed = float(speed)
         self.max_interval = int(max_interval)
         self.margin = int(margin)
+        self.t_end = float(t_end)
         self.next_step = 0
         self.regrids = 0
         self.wall = 0.0
@@ -77,7 +78,10 @@ class Adaptive:
 
     def swept_points(self, t0: float, t1: float, h: float) -> np.ndarray:
         """The body's points at times from t0 to t1, at most `SAMPLE_TRAVEL` finest cells of
-        travel apart (the tagging pad is grown by as much)."""
+        travel apart (the tagging pad is grown by as much); none after ``t_end`` (the motion's
+        end: the run stops there)."""
+        t1 = min(t1, self.t_end)
+        t0 = min(t0, t1)
         n = max(2, int(math.ceil(self.speed * (t1 - t0) / (SAMPLE_TRAVEL * h))) + 1)
         return np.concatenate([self.points(t) for t in np.linspace(t0, t1, n)])
 

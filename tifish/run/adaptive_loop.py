@@ -55,7 +55,8 @@ class AdaptiveFlowRun(RefinedFlowRun):
         t = np.linspace(self.t_start, self.t_end, 200)
         speed = float(np.max(np.linalg.norm(self.kin.centreline_world(t, 1), axis=-1)))
         self.adapt = Adaptive(TagRule(thresholds, body_pad=FINEST_PAD, buffer=BUFFER),
-                              self._body_points, speed, max_interval=MAX_INTERVAL)
+                              self._body_points, speed, max_interval=MAX_INTERVAL,
+                              t_end=self.t_end)
         shape = self._patch_shape(speed, flow.hier.finest.h)
         self.patch = FinestPatch(flow, lo=np.zeros(3, dtype=np.int64), hi=np.asarray(shape))
         self._cells: list = []
