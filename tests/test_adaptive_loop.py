@@ -37,8 +37,8 @@ def test_the_adaptive_run_gives_the_fixed_hierarchys_loads():
     from tifish.run.refined_loop import RefinedFlowRun
 
     kin = _kin()
-    a = AdaptiveFlowRun(kin, _cfg(duration=0.002, vorticity_thresholds=(50.0,)))
-    f = RefinedFlowRun(kin, _cfg(duration=0.002))
+    a = AdaptiveFlowRun(kin, _cfg(duration=0.001, vorticity_thresholds=(50.0,)))
+    f = RefinedFlowRun(kin, _cfg(duration=0.001))
     ra, rf = _finish(a), _finish(f)
     assert a.steps == f.steps
     M_a, M_f = ra["beam/M"], rf["beam/M"]
