@@ -84,3 +84,15 @@ def level_array(layout: LevelLayout, dtype):
     a = ti.ndarray(dtype, shape=(max(layout.size, 1),))
     a.fill(0)
     return a
+
+
+class DeviceFluxRows:
+    """A `tifish.amr.momentum_flux.FluxRows` group on the device."""
+
+    def __init__(self, t, dtype):
+        self.c, self.a, self.on_fine = t.c, t.a, t.on_fine
+        self.dst = index_array(t.dst)
+        self.ptr = index_array(t.ptr)
+        self.level = index_array(t.level)
+        self.idx = index_array(t.idx)
+        self.weight = real_array(t.weight, dtype)

@@ -32,6 +32,7 @@ from tifish.amr import device
 from tifish.amr.face_ghosts import (build_face_ghost_table, face_dims, face_flat, face_size,
                                     face_strides, face_restriction_table, parent_reads)
 from tifish.amr.hierarchy import Hierarchy
+from tifish.amr.momentum_flux import momentum_flux_rows
 from tifish.amr.poisson import CompositePoisson
 from tifish.amr.sides import SideFaces
 from tifish.flow.boundary import INFLOW, Boundary
@@ -146,6 +147,14 @@ class AMRFlow:
             self.synchronised = False
         self.slot = new
 
+    #: refluxing at coarse-fine boundaries (`tifish.amr.momentum_flux`): the tangential
+    #: components' coarse fluxes from the fine ones; the normal component's extended fine
+    #: CVs make the slab case exactly conservative but put an O(h) error on the boundary
+    #: faces (amr-tgv's error × 19), so they are off
+    reflux_tangential = True
+    reflux_normal = False
+    _flux_rows = None
+
     def _momentum(self, dt: float, ratio: float, new: int) -> None:
         for lf in self.levels:
             lay = lf.layout
@@ -153,6 +162,7 @@ class AMRFlow:
             for c in range(3):
                 KF.momentum_rhs(lf.u[c], lf.u[(c + 1) % 3], lf.u[(c + 2) % 3], lf.H[c][new],
                                 lf.lay, c, nb, B, g, 1.0 / lay.h, self.nu)
+        self._reflux_momentum(new)
         self.sides.outflow_update(self.levels[0].u, self.conv_speed * dt / self.hier.levels[0].h)
         for l, lf in enumerate(self.levels):
             lay = lf.layout
@@ -162,6 +172,25 @@ class AMRFlow:
                               nb, B, g, dt * (1.0 + 0.5 * ratio), dt * 0.5 * ratio,
                               dt / (self.density * lay.h))
         self.sides.apply(self.levels[0].u, balance=False)
+
+    def _reflux_momentum(self, new: int) -> None:
+        """H at coarse-fine boundaries from matched fluxes (every level's H computed)."""
+        key = (tuple(id(lay) for lay in self.hier.levels), self.reflux_tangential,
+               self.reflux_normal)
+        if self._flux_rows is None or self._flux_rows[0] != key:
+            r = self.hier.refine_ratio
+            rows = [[device.DeviceFluxRows(t, self.dtype) for t in momentum_flux_rows(
+                        self.hier.levels[l], self.hier.levels[l - 1], r,
+                        self.reflux_tangential, self.reflux_normal)]
+                    for l in range(1, self.hier.n_levels)]
+            self._flux_rows = (key, rows)
+        for l, groups in enumerate(self._flux_rows[1], start=1):
+            crs, fine = self.levels[l - 1], self.levels[l]
+            for t in groups:
+                H = (fine if t.on_fine else crs).H[t.c][new]
+                KF.momentum_reflux(H, crs.u[t.c], crs.u[t.a], fine.u[t.c], fine.u[t.a],
+                                   t.dst, t.ptr, t.level, t.idx, t.weight,
+                                   1.0 / crs.layout.h, 1.0 / fine.layout.h, self.nu)
 
     def project(self, dt: float | None) -> None:
         """Make the composite velocity divergence free; with ``dt``, p += ρ ψ / dt."""

@@ -191,3 +191,30 @@ def block_speed_sum(u0: nd, u1: nd, u2: nd, partial: nd, lay: nd, nb: ti.i32, B:
                           ti.abs(u2[at(lay, 3, s, i, j, k + 1)])))
             m = ti.max(m, ti.cast(v, ti.f64))
         partial[s] = m
+
+
+# --- momentum refluxing at coarse-fine boundaries (`tifish.amr.momentum_flux`) -------------
+@ti.func
+def edge_flux(uc: ti.template(), ua: ti.template(), idx: ti.template(), e, inv_h, nu):
+    """F = -A quick(u_c) + ν ∂u_c/∂x_a (m²/s²) through the CV side of entry e: u_c at
+    idx[e, 0:4] along a, the advecting velocity A the mean of u_a at idx[e, 4:6]."""
+    A = 0.5 * (ua[idx[e, 4]] + ua[idx[e, 5]])
+    q0, q1 = uc[idx[e, 1]], uc[idx[e, 2]]
+    return -A * quick(uc[idx[e, 0]], q0, q1, uc[idx[e, 3]], A) + nu * inv_h * (q1 - q0)
+
+
+@ti.kernel
+def momentum_reflux(H: nd, uc0: nd, ua0: nd, uc1: nd, ua1: nd, dst: nd, ptr: nd, level: nd,
+                    idx: nd, weight: nd, inv_h0: float, inv_h1: float, nu: float):
+    """H[dst[r]] += Σ_e weight[e] F_e over row r's entries, F_e = `edge_flux` on the coarse
+    (level 0: uc0, ua0) or the fine (1: uc1, ua1) arrays. Rows write distinct H values."""
+    for r in range(dst.shape[0]):
+        acc = H[dst[r]] * 0.0
+        for e in range(ptr[r], ptr[r + 1]):
+            F = acc * 0.0
+            if level[e] == 0:
+                F = edge_flux(uc0, ua0, idx, e, inv_h0, nu)
+            else:
+                F = edge_flux(uc1, ua1, idx, e, inv_h1, nu)
+            acc += weight[e] * F
+        H[dst[r]] += acc
