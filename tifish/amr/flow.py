@@ -5,7 +5,9 @@ One step (t^n → t^n + dt), one dt for all levels (no subcycling), as the unifo
 
 1. predict   u* = u^n + dt [(1 + r/2) H^n - (r/2) H^{n-1}] - dt ∇p^n / ρ on every level's
              own faces, H = -∇·(u u) + ν∇²u with ghost faces from the same level or, at a
-             coarse-fine boundary, interpolated from the coarser level;
+             coarse-fine boundary, interpolated from the coarser level; the coarse fluxes
+             of the tangential components across a coarse-fine boundary are the fine
+             ones' area mean (`tifish.amr.momentum_flux`);
 2. force     the forcing hook (the immersed boundary acts on the finest level);
 3. project   fine faces restricted onto the coarse faces they cover (fine faces are
              authoritative), ∇²ψ = ∇·u* on the composite grid (`CompositePoisson`, FAC

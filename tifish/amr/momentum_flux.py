@@ -214,16 +214,19 @@ def _normal(child, parent, r, cov, a, s):
 
 
 def _csr(c, a, on_fine, dst, parts) -> FluxRows:
-    """FluxRows from [(row (E,), level, idx (E, 6), weight (E,))]."""
+    """FluxRows from [(row (E,), level, idx (E, 6), weight (E,))]; entries of a row that
+    evaluate the same flux (the two half segments of one fine CV side) are merged."""
     row = np.concatenate([p[0] for p in parts])
     lev = np.concatenate([np.full(len(p[0]), p[1]) for p in parts])
     idx = np.concatenate([p[2] for p in parts])
     w = np.concatenate([np.broadcast_to(p[3], (len(p[0]),)) for p in parts])
-    order = np.argsort(row, kind="stable")
-    count = np.bincount(row, minlength=len(dst))
+    key = np.column_stack([row, lev, idx])
+    key, inv = np.unique(key, axis=0, return_inverse=True)      # sorted by row
+    weight = np.zeros(len(key))
+    np.add.at(weight, inv.reshape(-1), w)
+    count = np.bincount(key[:, 0], minlength=len(dst))
     return FluxRows(c, a, on_fine, np.asarray(dst, dtype=np.int64),
-                    np.concatenate([[0], np.cumsum(count)]), lev[order].astype(np.int64),
-                    idx[order], w[order].astype(float))
+                    np.concatenate([[0], np.cumsum(count)]), key[:, 1], key[:, 2:], weight)
 
 
 def momentum_flux_rows(child: LevelLayout, parent: LevelLayout, ratio: int,
