@@ -6,7 +6,9 @@ two-level hierarchy whose refined region (ratio 4) covers part of one vortex.
 Box [0, 2π)² × [0, π/2) with n0 × n0 × n0/4 level-0 cells; level 1 covers x/2π ∈
 [0.125, 0.5], y/2π ∈ [0.25, 0.625] and all of z, so its coarse-fine boundary cuts across the
 vortex where the velocity and its gradients are large. dt = 0.25 h_fine / (2U) (the fine
-cells set the step), Re = U/(kν) = 50, to t = T.
+cells set the step), capped by `tifish.flow.cfl.stable_dt`'s viscous limit ν dt / h² ≤ 0.05
+(at n0 = 64 the advective step alone gives 0.10: 12 ν dt / h² = 1.22 is beyond AB2's
+stability bound of 1 and the run diverges near t = 0.3), Re = U/(kν) = 50, to t = T.
 
 Velocities are finite-volume face means (`AMRFlow.set_velocity`): initialised with the exact
 face means, so the composite field starts discretely divergence free, and compared with
@@ -57,6 +59,7 @@ def simulate(n0: int, t_end: float, ratio: int = 4, refined: bool = True,
     finest cells."""
     from tifish.amr.flow import AMRFlow
     from tifish.amr.hierarchy import Hierarchy
+    from tifish.flow.cfl import stable_dt
     from tifish.flow.grid import real_type
 
     L = 2.0 * math.pi / WAVENUMBER
@@ -73,8 +76,8 @@ def simulate(n0: int, t_end: float, ratio: int = 4, refined: bool = True,
     flow.set_velocity(exact(0.0))
     flow.project(None)
     h_f = hier.finest.h
-    if dt is None:
-        dt = COURANT * h_f / (2.0 * SPEED)
+    if dt is None:      # the advective step of the finest cells within AB2's viscous limit
+        dt = stable_dt(2.0 * SPEED, h_f, NU, COURANT)
     steps = int(math.ceil(t_end / dt - 1e-9))
     dt = t_end / steps
     its = 0
