@@ -13,9 +13,12 @@ CVs receive, so Σ u V over the composite grid changes only through the box's si
   boundary has its a-side on the boundary plane; the fine CVs there share that plane. The
   coarse flux is replaced by the area mean of the fine fluxes on it: along c the coarse CV
   side spans [F - r/2, F + r/2] fine cells, so the fine CVs at its ends count half
-  (weights ½, 1, …, 1, ½ over r), along the third axis r fine CVs tile it. Where part of the
-  side borders unrefined coarse cells (next to a corner of the fine region) that part
-  keeps the coarse flux.
+  (weights ½, 1, …, 1, ½ over r), along the third axis r fine CVs tile it. Where half of
+  the side borders unrefined coarse cells (beside an edge of the fine region) that half
+  takes the coarse flux extrapolated to its centre, ¾ F + ¼ F_next (F_next: the next
+  coarse CV's, away from the fine level); the plain coarse flux there would be an O(1)
+  error in H. These sides are not exactly conservative: the fine CV of the fine face on
+  the fine region's edge reaches half a fine cell beyond it.
 - **the normal component** (c = a): no coarse CV side lies on the boundary. The coarse CV
   of the coarse-fine face itself straddles the boundary and is overwritten by the fine
   faces' mean; the valid coarse CV below ends at the coarse cell centre, r/2 fine cells
