@@ -74,7 +74,6 @@ import taichi as ti
 from tifish.body.centreline import quat_multiply, quat_normalise, quat_to_matrix
 from tifish.flow.ib import ImmersedBody
 from tifish.kernels import ib as kib
-from tifish.kernels import pool
 
 Shape = Callable[[float], tuple[np.ndarray, np.ndarray]]
 
@@ -220,7 +219,7 @@ class FreeBody(ImmersedBody):
     def _make_fields(self, dtype) -> None:
         super()._make_fields(dtype)
         # row sums of I S whether or not the passes are scaled by them (see _adjust_pass)
-        self.rowsum = pool.field(self, dtype, self.n, 3)
+        self.rowsum = ti.Vector.field(3, dtype, shape=self.n)
 
     def _gains(self, grid, x0) -> None:
         scaled = self.precondition

@@ -21,7 +21,6 @@ from __future__ import annotations
 import numpy as np
 import taichi as ti
 
-from tifish.kernels import pool
 from tifish.run import runtime
 
 
@@ -50,11 +49,10 @@ class Grid:
         self.h = float(h)
         self.origin = np.asarray(origin, dtype=np.float64).reshape(3)
         self.dtype = real_type()
-        # from the pool: a grid of a shape seen before reuses that grid's compiled kernels
-        self.u = pool.field(self, self.dtype, (nx + 1, ny, nz))
-        self.v = pool.field(self, self.dtype, (nx, ny + 1, nz))
-        self.w = pool.field(self, self.dtype, (nx, ny, nz + 1))
-        self.p = pool.field(self, self.dtype, (nx, ny, nz))
+        self.u = ti.field(self.dtype, shape=(nx + 1, ny, nz))
+        self.v = ti.field(self.dtype, shape=(nx, ny + 1, nz))
+        self.w = ti.field(self.dtype, shape=(nx, ny, nz + 1))
+        self.p = ti.field(self.dtype, shape=(nx, ny, nz))
 
     # --- geometry (NumPy, float64) -------------------------------------------------------
     @property

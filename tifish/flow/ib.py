@@ -42,7 +42,6 @@ import numpy as np
 import taichi as ti
 
 from tifish.kernels import ib as kib
-from tifish.kernels import pool
 
 Motion = Callable[[float], tuple[np.ndarray, np.ndarray]]
 
@@ -119,15 +118,13 @@ class ImmersedBody:
         self.dtype = dtype
         self.np_type = np.float32 if dtype == ti.f32 else np.float64
         n = self.n
-        # from the pool (`tifish.kernels.pool`): a body of as many points as an earlier one
-        # reuses its compiled kernels
-        self.X = pool.field(self, dtype, n, 3)       # point positions, m
-        self.Ub = pool.field(self, dtype, n, 3)      # body velocity, m/s
-        self.Ui = pool.field(self, dtype, n, 3)      # interpolated fluid velocity, m/s
-        self.F = pool.field(self, dtype, n, 3)       # forcing of this pass, m/s²
-        self.gain = pool.field(self, dtype, n, 3)    # row sums of I S (see _gains)
-        self.Ftot = pool.field(self, dtype, n, 3)    # forcing of the step, m/s²
-        self.dV = pool.field(self, dtype, n)         # point volumes, m³
+        self.X = ti.Vector.field(3, dtype, shape=n)       # point positions, m
+        self.Ub = ti.Vector.field(3, dtype, shape=n)      # body velocity, m/s
+        self.Ui = ti.Vector.field(3, dtype, shape=n)      # interpolated fluid velocity, m/s
+        self.F = ti.Vector.field(3, dtype, shape=n)       # forcing of this pass, m/s²
+        self.gain = ti.Vector.field(3, dtype, shape=n)    # row sums of I S (see _gains)
+        self.Ftot = ti.Vector.field(3, dtype, shape=n)    # forcing of the step, m/s²
+        self.dV = ti.field(dtype, shape=n)                # point volumes, m³
         self.dV.from_numpy(self.volume_np.astype(self.np_type))
         self._fields_made = True
 
@@ -138,7 +135,7 @@ class ImmersedBody:
         eigenvalues lie in (0, 1]; measured (sphere, one call, tests/test_ib.py): one scaled
         pass leaves 0.20 U of slip, two plain passes 0.24 U, one plain pass 0.41 U."""
         if self._scratch is None or self._scratch_grid is not grid:
-            self._scratch = [pool.field(self, self.dtype, grid.face_shape(d)) for d in range(3)]
+            self._scratch = [ti.field(self.dtype, shape=grid.face_shape(d)) for d in range(3)]
             self._scratch_grid = grid
         if not self.precondition:
             self.gain.fill(1.0)

@@ -133,21 +133,10 @@ def init(arch: str = "auto", precision: str | None = None, quiet: bool = False,
     want = (arch, precision, n_threads)
     if _state.get("want") == want and _state["arch"] is not None:
         return dict(_state["info"])
+    ti.reset()
     backend, device, kind, why = _choose(arch)
     on_gpu = backend != "x64"
     prec = precision or ("f32" if on_gpu else "f64")
-    info = _state.get("info") if _state["arch"] is not None else None
-    if info and (info["backend"], info["device"], info["precision"], _state["want"][2]) == (
-            backend, device or _machine(), prec, n_threads):
-        # Asked differently for what runs already ("auto" that finds the CPU after "cpu",
-        # f64 spelled out on the CPU): no reset, which would drop every compiled kernel
-        # instance and every field (kernels/pool.py), and compile them all again.
-        info = dict(info, why=why)
-        _state.update(want=want, info=info, asked_precision=precision)
-        if not quiet:
-            print(start_line(info), file=sys.stderr)
-        return dict(info)
-    ti.reset()
     got = _start(ti, backend, prec, n_threads)
     if got != backend:  # Taichi falls back to the CPU by itself when a backend fails to start
         failed = f"Taichi could not start its {backend} backend on {device}"
@@ -159,7 +148,7 @@ def init(arch: str = "auto", precision: str | None = None, quiet: bool = False,
         on_gpu = False
         _start(ti, backend, prec, n_threads)
     info = {"arch": "gpu" if on_gpu else "cpu", "precision": prec, "backend": backend,
-            "device": device or _machine(),
+            "device": device or platform.processor() or platform.machine(),
             "device_kind": kind, "why": why}
     if not on_gpu:
         info["cpu_threads"] = n_threads
@@ -168,10 +157,6 @@ def init(arch: str = "auto", precision: str | None = None, quiet: bool = False,
     if not quiet:
         print(start_line(info), file=sys.stderr)
     return dict(info)
-
-
-def _machine() -> str:
-    return platform.processor() or platform.machine()
 
 
 def _start(ti, backend: str, prec: str, n_threads: int) -> str:
