@@ -21,6 +21,7 @@ from __future__ import annotations
 import numpy as np
 import taichi as ti
 
+from tifish.kernels import pool
 from tifish.run import runtime
 
 
@@ -49,10 +50,10 @@ class Grid:
         self.h = float(h)
         self.origin = np.asarray(origin, dtype=np.float64).reshape(3)
         self.dtype = real_type()
-        self.u = ti.field(self.dtype, shape=(nx + 1, ny, nz))
-        self.v = ti.field(self.dtype, shape=(nx, ny + 1, nz))
-        self.w = ti.field(self.dtype, shape=(nx, ny, nz + 1))
-        self.p = ti.field(self.dtype, shape=(nx, ny, nz))
+        # from the pool: a grid of a shape seen before reuses that grid's compiled kernels
+        self.u, self.v, self.w, self.p = pool.fields(self, [
+            pool.spec(self.dtype, s) for s in ((nx + 1, ny, nz), (nx, ny + 1, nz),
+                                               (nx, ny, nz + 1), (nx, ny, nz))])
 
     # --- geometry (NumPy, float64) -------------------------------------------------------
     @property

@@ -42,6 +42,7 @@ import numpy as np
 import taichi as ti
 
 from tifish.kernels import ib as kib
+from tifish.kernels import pool
 
 Motion = Callable[[float], tuple[np.ndarray, np.ndarray]]
 
@@ -118,13 +119,14 @@ class ImmersedBody:
         self.dtype = dtype
         self.np_type = np.float32 if dtype == ti.f32 else np.float64
         n = self.n
-        self.X = ti.Vector.field(3, dtype, shape=n)       # point positions, m
-        self.Ub = ti.Vector.field(3, dtype, shape=n)      # body velocity, m/s
-        self.Ui = ti.Vector.field(3, dtype, shape=n)      # interpolated fluid velocity, m/s
-        self.F = ti.Vector.field(3, dtype, shape=n)       # forcing of this pass, m/s²
-        self.gain = ti.Vector.field(3, dtype, shape=n)    # row sums of I S (see _gains)
-        self.Ftot = ti.Vector.field(3, dtype, shape=n)    # forcing of the step, m/s²
-        self.dV = ti.field(dtype, shape=n)                # point volumes, m³
+        # from the pool (`tifish.kernels.pool`): a body of as many points as an earlier one
+        # reuses its compiled kernels
+        # X: point positions, m; Ub: body velocity, m/s; Ui: interpolated fluid velocity,
+        # m/s; F: forcing of this pass, m/s²; gain: row sums of I S (see _gains); Ftot:
+        # forcing of the step, m/s²; dV: point volumes, m³
+        vec = pool.spec(dtype, n, 3)
+        (self.X, self.Ub, self.Ui, self.F, self.gain, self.Ftot,
+         self.dV) = pool.fields(self, [vec] * 6 + [pool.spec(dtype, n)])
         self.dV.from_numpy(self.volume_np.astype(self.np_type))
         self._fields_made = True
 
@@ -135,7 +137,8 @@ class ImmersedBody:
         eigenvalues lie in (0, 1]; measured (sphere, one call, tests/test_ib.py): one scaled
         pass leaves 0.20 U of slip, two plain passes 0.24 U, one plain pass 0.41 U."""
         if self._scratch is None or self._scratch_grid is not grid:
-            self._scratch = [ti.field(self.dtype, shape=grid.face_shape(d)) for d in range(3)]
+            self._scratch = pool.fields(self, [pool.spec(self.dtype, grid.face_shape(d))
+                                               for d in range(3)])
             self._scratch_grid = grid
         if not self.precondition:
             self.gain.fill(1.0)

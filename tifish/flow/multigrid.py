@@ -20,7 +20,7 @@ import warnings
 
 import taichi as ti
 
-from tifish.kernels import poisson, readback
+from tifish.kernels import poisson, pool, readback
 from tifish.kernels.threads import LIGHT, one_thread
 
 
@@ -39,10 +39,12 @@ class Multigrid:
         while all(n % 2 == 0 and n >= 4 for n in shapes[-1]):
             shapes.append(tuple(n // 2 for n in shapes[-1]))
         self.shapes = shapes
-        self.x = [ti.field(dtype, shape=s) for s in shapes]
-        self.b = [ti.field(dtype, shape=s) for s in shapes]
-        self.r = ti.field(dtype, shape=shapes[0])     # scratch (diagnostics)
-        self._stats = ti.field(ti.f64, shape=3)
+        # one set from the pool (`tifish.kernels.pool`): x, b per level, r (scratch for
+        # diagnostics) and the float64 sums
+        got = pool.fields(self, [pool.spec(dtype, s) for s in shapes + shapes + shapes[:1]]
+                          + [pool.spec(ti.f64, 3)])
+        n = len(shapes)
+        self.x, self.b, self.r, self._stats = got[:n], got[n:2 * n], got[2 * n], got[2 * n + 1]
         if math.prod(shapes[-1]) > 4096:
             warnings.warn(f"multigrid: coarsest level {shapes[-1]} is large (grid {shapes[0]} "
                           "halves only while every side is even and ≥ 4); the serial coarse "

@@ -54,7 +54,7 @@ from tifish.flow.boundary import OUTFLOW, Boundary
 from tifish.flow.cfl import stable_dt
 from tifish.flow.grid import Grid
 from tifish.flow.multigrid import Multigrid
-from tifish.kernels import advection, readback, reduce, stencil
+from tifish.kernels import advection, pool, readback, reduce, stencil
 
 
 class FlowSolver:
@@ -90,7 +90,7 @@ class FlowSolver:
         dt_ = grid.dtype
         # Convection-diffusion H at the new and previous level, per component (face shapes).
         # slot self.slot holds H^n after predict, the other slot H^{n-1}
-        self.H = [ti.field(dt_, shape=(2,) + grid.face_shape(a)) for a in range(3)]
+        self.H = pool.fields(self, [pool.spec(dt_, (2,) + grid.face_shape(a)) for a in range(3)])
         self.slot = 0
         self.mg = Multigrid(grid.shape, dt_, self.boundary.periodic_axes())
         self.psi = self.mg.x[0]          # ψ = dt φ / ρ, m²/s; kept for the warm start
