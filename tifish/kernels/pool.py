@@ -71,5 +71,5 @@ def fields(owner, specs) -> list:
             f.fill(0)
     else:
         out = [_new(*s) for s in key]
-    weakref.finalize(owner, _give_back, _state["runtime"], key, out)
+    weakref.finalize(owner, _give_back, _state["runtime"], key, out).atexit = False
     return list(out)
