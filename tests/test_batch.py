@@ -183,8 +183,14 @@ def test_killed_worker_task_reruns_elsewhere(study):
     out.mkdir()
     checkpoint_path(out / "fish1.results.h5").write_bytes(b"not a checkpoint")
     box: dict = {}
+    # The workers keep their own Taichi offline cache: a worker killed while it holds the
+    # cache's lock file (writing the kernels it compiled, as on a cold cache) leaves the lock
+    # behind, and every later Taichi process on that cache then warns on standard error and
+    # saves no kernel (seen in a cold `make test`: the start-line tests after this one failed).
+    env = {"ENABLE_TAICHI_HEADER_PRINT": "False",
+           "TI_OFFLINE_CACHE_FILE_PATH": str(study["folder"] / "killed-ticache")}
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
-                      env={"ENABLE_TAICHI_HEADER_PRINT": "False"}) as cluster, \
+                      env=env) as cluster, \
             Client(cluster) as watcher:
         # A checkpoint after every output frame (checkpoint_every is not part of the skip
         # key: it does not change the numbers, so the clean run is comparable).
