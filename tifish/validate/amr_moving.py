@@ -88,7 +88,7 @@ def sphere_run(cfg: dict, towed: bool, log_every: int = 0) -> dict:
     steps = int(math.ceil(t_end / dt))
     dt = t_end / steps
     adapt = Adaptive(TagRule(tuple(cfg["thresholds"]), body_pad=6, buffer=4, nesting=2),
-                     points, U if towed else 0.0, max_interval=40)
+                     points, U if towed else 0.0, max_interval=40, t_end=t_end)
     # the body's box: the sphere, its travel over a rebuilt hierarchy's plan and the support
     margin = body.width // 2 + adapt.margin
     travel = (U if towed else 0.0) * dt * LOOKAHEAD * (adapt.max_interval + 1)
