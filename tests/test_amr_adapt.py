@@ -8,6 +8,7 @@ import pytest
 import taichi as ti
 
 import tifish
+from tifish.validate.amr_tgv import exact
 from tifish.amr.adapt import Adaptive, holds, regrid_interval, tagged_cells
 from tifish.amr.flow import AMRFlow
 from tifish.amr.hierarchy import Hierarchy
@@ -19,10 +20,8 @@ def _init():
     tifish.init(arch="cpu", precision="f64", quiet=True)
 
 
-def _tgv(X, c, h):
-    m = math.sin(h / 2) / (h / 2)
-    return [m * np.sin(X[:, 0]) * np.cos(X[:, 1]), -m * np.cos(X[:, 0]) * np.sin(X[:, 1]),
-            np.zeros(len(X))][c]
+# the Taylor-Green face means of `amr-tgv` (U = k = 1: solenoidal)
+_tgv = exact(0.0)
 
 
 def _flow(n0):

@@ -8,6 +8,7 @@ import pytest
 import taichi as ti
 
 import tifish
+from tifish.validate.amr_tgv import exact
 from tifish.amr.face_ghosts import canonical_face
 from tifish.amr.flow import AMRFlow
 from tifish.amr.hierarchy import Hierarchy
@@ -20,17 +21,8 @@ def _init():
     tifish.init(arch="cpu", precision="f64", quiet=True)
 
 
-K = 1.0
-
-
-def _tgv(X, c, h):
-    """Face means of the 2-D Taylor-Green field (solenoidal)."""
-    m = math.sin(K * h / 2) / (K * h / 2)
-    if c == 0:
-        return m * np.sin(K * X[:, 0]) * np.cos(K * X[:, 1])
-    if c == 1:
-        return -m * np.cos(K * X[:, 0]) * np.sin(K * X[:, 1])
-    return np.zeros(len(X))
+# the Taylor-Green face means of `amr-tgv` (U = k = 1: solenoidal)
+_tgv = exact(0.0)
 
 
 def _hier(n0, box, ratio=4):

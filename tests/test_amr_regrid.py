@@ -7,6 +7,7 @@ import pytest
 import taichi as ti
 
 import tifish
+from tifish.validate.amr_tgv import exact
 from tifish.amr.flow import AMRFlow
 from tifish.amr.hierarchy import Hierarchy
 from tifish.amr.regrid import regrid
@@ -17,10 +18,8 @@ def _init():
     tifish.init(arch="cpu", precision="f64", quiet=True)
 
 
-def _tgv(X, c, h):
-    m = math.sin(h / 2) / (h / 2)
-    return [m * np.sin(X[:, 0]) * np.cos(X[:, 1]), -m * np.cos(X[:, 0]) * np.sin(X[:, 1]),
-            np.zeros(len(X))][c]
+# the Taylor-Green face means of `amr-tgv` (U = k = 1: solenoidal)
+_tgv = exact(0.0)
 
 
 def _hier(box):
@@ -78,8 +77,7 @@ def test_regrid_keeps_the_composite_divergence_and_the_clock():
                                                         f.slot)
     # a step after the regrid stays on the vortex's decay (exact: F = exp(-2 ν t))
     g.step(0.01)
-    F = math.exp(-2 * 0.02 * g.time)
-    num, den = g.velocity_error(lambda X, c, h: F * _tgv(X, c, h))
+    num, den = g.velocity_error(exact(g.time, nu=0.02))
     assert num / den < 2e-3
 
 

@@ -88,16 +88,20 @@ class Adaptive:
     def due(self, flow) -> bool:
         return flow.step_count >= self.next_step
 
-    def plan(self, flow, dt: float, reach: int = 1):
+    def survey(self, flow, dt: float) -> tuple[list, int]:
+        """(the vorticity-tagged cells per level, steps to the next regrid) of the flow now."""
+        # the body is tagged where it will be: only the vorticity needs the buffer
+        n = regrid_interval(flow.max_speed_sum(), dt, flow.hier.finest.h, self.rule.buffer,
+                            self.max_interval)
+        return tagged_cells(flow, self.rule.thresholds), n
+
+    def plan(self, flow, dt: float, reach: int = 1, survey: tuple | None = None):
         """(hierarchy, the body's swept points, steps to the next regrid) for the next
         ``reach`` intervals: the body's positions that far ahead, vorticity buffers that
-        many times wider."""
+        many times wider. survey: `survey`'s result, if already taken of this flow."""
         h = flow.hier.finest.h
-        # the body is tagged where it will be: only the vorticity needs the buffer
-        u_max = flow.max_speed_sum()
-        n = regrid_interval(u_max, dt, h, self.rule.buffer, self.max_interval)
+        tags, n = survey if survey is not None else self.survey(flow, dt)
         pts = self.swept_points(flow.time, flow.time + reach * (n + 1) * dt, h)
-        tags = tagged_cells(flow, self.rule.thresholds)
         rule = replace(self.rule, buffer=self.rule.buffer * reach,
                        body_pad=self.rule.body_pad + SAMPLE_TRAVEL)
         return adapted_hierarchy(flow.hier, tags, pts, rule), pts, n
@@ -117,11 +121,12 @@ class Adaptive:
         from tifish.amr.regrid import regrid
 
         t0 = time.perf_counter()
-        need, pts, n = self.plan(flow, dt)
+        survey = self.survey(flow, dt)
+        need, pts, n = self.plan(flow, dt, survey=survey)
         changed = not all(holds(a, b) for a, b in zip(flow.hier.levels, need.levels))
         new = flow
         if changed:
-            hier, pts, _ = self.plan(flow, dt, LOOKAHEAD)
+            hier, pts, _ = self.plan(flow, dt, LOOKAHEAD, survey)
             t1 = time.perf_counter()
             self.timings["plan"] += t1 - t0
             new = regrid(flow, hier)

@@ -68,19 +68,27 @@ def mean_weights(xi: np.ndarray, width: float) -> np.ndarray:
             + curv[..., None] * np.array([0.5, -1.0, 0.5]))
 
 
-def interpolate_faces(parent: LevelLayout, values: np.ndarray, F: np.ndarray, r: int,
-                      axis: int) -> np.ndarray:
-    """Fine face means (…,) of component ``axis`` at fine faces F (…, 3) from the parent's
-    canonical faces ``values`` (its flat array; face means too): across the faces the
-    quadratic with the coarse faces' means (`mean_weights`: the r² fine faces on a coarse
-    face average to it), along the normal the quadratic through the three nearest planes."""
+def face_stencil(parent: LevelLayout, F: np.ndarray, r: int, axis: int
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """(parent canonical faces (…, 27), weights (…, 27)) giving the fine face means of
+    component ``axis`` at fine faces F (…, 3) from the parent's face means: across the faces
+    the quadratic with the coarse faces' means (`mean_weights`: the r² fine faces on a
+    coarse face average to it), along the normal the quadratic through the three nearest
+    planes."""
     X = (F + 0.5) / r - 0.5
     X[..., axis] = F[..., axis] / r
     c = np.floor(X + 0.5).astype(np.int64)
     q = [quadratic_weights(X[..., a] - c[..., a]) if a == axis
          else mean_weights(X[..., a] - c[..., a], 1.0 / r) for a in range(3)]
-    nodes = _stencil_nodes(c, lambda N: canonical_face(parent, N, axis))
-    return _weighted(values, nodes, q)
+    return _stencil_nodes(c, lambda N: canonical_face(parent, N, axis)), _tensor(q)
+
+
+def interpolate_faces(parent: LevelLayout, values: np.ndarray, F: np.ndarray, r: int,
+                      axis: int) -> np.ndarray:
+    """Fine face means (…,) at faces F from the parent's canonical faces ``values`` (its
+    flat array), by `face_stencil`."""
+    nodes, w = face_stencil(parent, F, r, axis)
+    return np.sum(values[nodes] * w, axis=-1)
 
 
 def _stencil_nodes(c: np.ndarray, lookup) -> np.ndarray:
@@ -102,19 +110,19 @@ def _stencil_nodes(c: np.ndarray, lookup) -> np.ndarray:
     return idx[inverse.ravel()].reshape(c.shape[:-1] + (27,))
 
 
-def _weighted(values: np.ndarray, nodes: np.ndarray, q: list) -> np.ndarray:
+def _tensor(q: list) -> np.ndarray:
+    """Weights (…, 27) of the 3³ nodes from per-axis weights [(…, 3)] × 3."""
     w = (q[0][..., :, None, None] * q[1][..., None, :, None] * q[2][..., None, None, :])
-    return np.sum(values[nodes] * w.reshape(w.shape[:-3] + (27,)), axis=-1)
+    return w.reshape(w.shape[:-3] + (27,))
 
 
-def interpolate_cells(parent: LevelLayout, values: np.ndarray, G: np.ndarray, r: int
-                      ) -> np.ndarray:
-    """Triquadratic interpolation (…,) of a cell array at fine cells G (…, 3)."""
+def cell_stencil(parent: LevelLayout, G: np.ndarray, r: int) -> tuple[np.ndarray, np.ndarray]:
+    """(parent flat cells (…, 27), weights (…, 27)) of the triquadratic interpolation of a
+    cell array at fine cells G (…, 3)."""
     X = (G + 0.5) / r - 0.5
     c = np.floor(X + 0.5).astype(np.int64)
     q = [quadratic_weights(X[..., a] - c[..., a]) for a in range(3)]
-    nodes = _stencil_nodes(c, lambda N: parent.locate(parent.wrap(N)))
-    return _weighted(values, nodes, q)
+    return _stencil_nodes(c, lambda N: parent.locate(parent.wrap(N))), _tensor(q)
 
 
 def new_parent_cells(level: LevelLayout, old: LevelLayout | None, r: int) -> np.ndarray:
@@ -158,66 +166,97 @@ def _to_xyz(a: np.ndarray, axis: int) -> np.ndarray:
     return np.moveaxis(a, 1, axis + 1)
 
 
+class LevelTransfer:
+    """What a rebuilt level takes from the old level and its (already rebuilt) parent, as
+    index tables built once and applied to every quantity of the level (the velocity, both
+    momentum histories, p and ψ): the faces and cells the old level held, the stencils of
+    the new ones, and the new coarse cells' faces of the local projection."""
+
+    def __init__(self, parent: LevelLayout, level: LevelLayout, old: LevelLayout | None,
+                 r: int):
+        self.parent, self.level, self.r = parent, level, r
+        self.faces = []                    # per component: held (dst, src), new (dst, stencil)
+        for c in range(3):
+            dst, F = own_faces(level, c)
+            src = _held(old, F, c)
+            held = src >= 0
+            self.faces.append((dst[held], src[held], dst[~held],
+                               face_stencil(parent, F[~held], r, c)))
+        flat, G = level.interior_cells()
+        src = old.locate(G) if old is not None and old.n_blocks else np.full(len(G), -1)
+        held = src >= 0
+        self.cells = (flat[held], src[held], flat[~held], cell_stencil(parent, G[~held], r))
+        # the new coarse cells C: per component their children's faces (M, r+1, r, r), the
+        # coarse faces on C's two sides, and which of those sides the old level did not hold
+        P = new_parent_cells(level, old, r)
+        self.n_new = len(P)
+        unit = np.eye(3, dtype=np.int64)
+        self.local = []
+        for c in range(3):
+            F = _local_faces(P, r, c)
+            sides = [(canonical_face(parent, P + (side // r) * unit[c], c),
+                      np.all(_held(old, F[:, side], c) < 0, axis=(1, 2)))
+                     for side in (0, r)]
+            self.local.append((canonical_face(level, F, c), sides))
+
+    def velocity(self, parent_u: list, old_u: list | None,
+                 solenoidal: bool = True) -> list[np.ndarray]:
+        """New flat face arrays [3] of the level (module docstring; ``solenoidal`` False:
+        step 1 alone, for quantities without a divergence constraint such as the momentum
+        history)."""
+        out = []
+        for c, (dst_h, src_h, dst_n, (nodes, w)) in enumerate(self.faces):
+            arr = np.zeros(face_size(self.level, c))
+            if len(dst_h):
+                arr[dst_h] = old_u[c][src_h]
+            arr[dst_n] = np.sum(parent_u[c][nodes] * w, axis=-1)
+            out.append(arr)
+        if solenoidal and self.n_new:
+            self._project(parent_u, out)
+        return out
+
+    def _project(self, parent_u: list, out: list) -> None:
+        """Steps 2 and 3 of the module docstring on the new coarse cells' faces in ``out``."""
+        r = self.r
+        local = []
+        for c, (flat, sides) in enumerate(self.local):
+            u = out[c][flat]
+            # step 2: the fine faces on C's two c-faces carry the coarse face's flux
+            for side, (coarse, fresh) in zip((0, r), sides):
+                shift = parent_u[c][coarse] - u[:, side].mean(axis=(1, 2))
+                u[fresh, side] += shift[fresh, None, None]
+            local.append(u)
+        # step 3: a local projection onto children whose divergence is C's
+        div = sum(_to_xyz(u[:, 1:] - u[:, :-1], c) for c, u in enumerate(local))
+        target = div.mean(axis=(1, 2, 3))
+        rhs = (div - target[:, None, None, None]).reshape(self.n_new, -1)
+        phi = (rhs @ _local_laplacian_pinv(r).T).reshape(self.n_new, r, r, r)
+        for c, (u, (flat, sides)) in enumerate(zip(local, self.local)):
+            ph = np.moveaxis(phi, c + 1, 1)
+            u[:, 1:-1] -= ph[:, 1:] - ph[:, :-1]
+            out[c][flat[:, 1:-1].ravel()] = u[:, 1:-1].ravel()
+            for side, (_, fresh) in zip((0, r), sides):
+                out[c][flat[fresh, side].ravel()] = u[fresh, side].ravel()
+
+    def cell_values(self, parent_x: np.ndarray, old_x: np.ndarray | None) -> np.ndarray:
+        """New flat cell array of the level: cells the old level held copied, the rest
+        interpolated from the parent (`cell_stencil`)."""
+        dst_h, src_h, dst_n, (nodes, w) = self.cells
+        arr = np.zeros(max(self.level.size, 1))
+        if len(dst_h):
+            arr[dst_h] = old_x[src_h]
+        arr[dst_n] = np.sum(parent_x[nodes] * w, axis=-1)
+        return arr
+
+
 def prolong_velocity(parent: LevelLayout, parent_u: list, level: LevelLayout,
                      old: LevelLayout | None, old_u: list | None, r: int,
                      solenoidal: bool = True) -> list[np.ndarray]:
-    """New flat face arrays [3] of ``level``: faces ``old`` held copied from ``old_u``, the
-    rest prolonged from ``parent_u`` (the module docstring; ``solenoidal`` False: step 1
-    alone, for quantities without a divergence constraint such as the momentum history)."""
-    out = []
-    for c in range(3):
-        arr = np.zeros(face_size(level, c))
-        dst, F = own_faces(level, c)
-        src = _held(old, F, c)
-        held = src >= 0
-        if held.any():
-            arr[dst[held]] = old_u[c][src[held]]
-        arr[dst[~held]] = interpolate_faces(parent, parent_u[c], F[~held], r, c)
-        out.append(arr)
-    P = new_parent_cells(level, old, r)
-    if not solenoidal or len(P) == 0:
-        return out
-    local, flats, fresh = [], [], []
-    unit = np.eye(3, dtype=np.int64)
-    for c in range(3):
-        F = _local_faces(P, r, c)
-        flat = canonical_face(level, F, c)
-        u = out[c][flat]
-        # step 2: the fine faces on C's two c-faces carry the coarse face's flux
-        new_side = []
-        for side in (0, r):
-            coarse = parent_u[c][canonical_face(parent, P + (side // r) * unit[c], c)]
-            shift = coarse - u[:, side].mean(axis=(1, 2))
-            mask = np.all(_held(old, F[:, side], c) < 0, axis=(1, 2))
-            u[mask, side] += shift[mask, None, None]
-            new_side.append(mask)
-        local.append(u)
-        flats.append(flat)
-        fresh.append(new_side)
-    # step 3: a local projection onto children whose divergence is C's
-    div = sum(_to_xyz(u[:, 1:] - u[:, :-1], c) for c, u in enumerate(local))   # (M, r, r, r)
-    target = div.mean(axis=(1, 2, 3))
-    rhs = (div - target[:, None, None, None]).reshape(len(P), -1)
-    phi = (rhs @ _local_laplacian_pinv(r).T).reshape(len(P), r, r, r)
-    for c, (u, flat) in enumerate(zip(local, flats)):
-        ph = np.moveaxis(phi, c + 1, 1)
-        u[:, 1:-1] -= ph[:, 1:] - ph[:, :-1]
-        out[c][flat[:, 1:-1].ravel()] = u[:, 1:-1].ravel()
-        for k, side in enumerate((0, r)):
-            mask = fresh[c][k]
-            out[c][flat[mask, side].ravel()] = u[mask, side].ravel()
-    return out
+    """`LevelTransfer.velocity` for one quantity."""
+    return LevelTransfer(parent, level, old, r).velocity(parent_u, old_u, solenoidal)
 
 
 def prolong_cells(parent: LevelLayout, parent_x: np.ndarray, level: LevelLayout,
                   old: LevelLayout | None, old_x: np.ndarray | None, r: int) -> np.ndarray:
-    """New flat cell array of ``level``: cells ``old`` held copied, the rest interpolated
-    from the parent (`interpolate_cells`)."""
-    arr = np.zeros(max(level.size, 1))
-    flat, G = level.interior_cells()
-    src = old.locate(G) if old is not None and old.n_blocks else np.full(len(G), -1)
-    held = src >= 0
-    if held.any():
-        arr[flat[held]] = old_x[src[held]]
-    arr[flat[~held]] = interpolate_cells(parent, parent_x, G[~held], r)
-    return arr
+    """`LevelTransfer.cell_values` for one quantity."""
+    return LevelTransfer(parent, level, old, r).cell_values(parent_x, old_x)

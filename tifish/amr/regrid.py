@@ -23,11 +23,15 @@ import numpy as np
 import taichi as ti
 
 from tifish.amr.hierarchy import Hierarchy
-from tifish.amr.prolong import prolong_cells, prolong_velocity
+from tifish.amr.prolong import LevelTransfer
 
 
 def _np(a) -> np.ndarray:
     return a.to_numpy().astype(np.float64)
+
+
+def _arrays(arrays) -> list[np.ndarray]:
+    return [_np(a) for a in arrays]
 
 
 def _put(dst, values: np.ndarray, dtype) -> None:
@@ -56,26 +60,22 @@ def regrid(flow, hierarchy: Hierarchy):
     dt = flow.dtype
     u = h0 = h1 = p = psi = None
     for l, lf in enumerate(new.levels):
-        lay = hierarchy.levels[l]
-        old = flow.hier.levels[l] if l < flow.hier.n_levels else None
-        olf = flow.levels[l] if old is not None else None
-        get = (lambda arrs: [_np(a) for a in arrs]) if olf is not None else (lambda arrs: None)
-        if l == 0:
-            u = [_np(a) for a in olf.u]
-            h0 = [_np(a[0]) for a in olf.H]
-            h1 = [_np(a[1]) for a in olf.H]
-            p, psi = _np(flow.p[0]), _np(flow.psi[0])
+        olf = flow.levels[l] if l < flow.hier.n_levels else None
+        old_u = _arrays(olf.u) if olf else None
+        old_h0 = _arrays(H[0] for H in olf.H) if olf else None
+        old_h1 = _arrays(H[1] for H in olf.H) if olf else None
+        old_p = _np(flow.p[l]) if olf else None
+        old_psi = _np(flow.psi[l]) if olf else None
+        if l == 0:          # the same layout: taken over whole
+            u, h0, h1, p, psi = old_u, old_h0, old_h1, old_p, old_psi
         else:
-            parent = hierarchy.levels[l - 1]
-            u = prolong_velocity(parent, u, lay, old, get(olf.u) if olf else None, r)
-            h0 = prolong_velocity(parent, h0, lay, old,
-                                  get([a[0] for a in olf.H]) if olf else None, r,
-                                  solenoidal=False)
-            h1 = prolong_velocity(parent, h1, lay, old,
-                                  get([a[1] for a in olf.H]) if olf else None, r,
-                                  solenoidal=False)
-            p = prolong_cells(parent, p, lay, old, _np(flow.p[l]) if olf else None, r)
-            psi = prolong_cells(parent, psi, lay, old, _np(flow.psi[l]) if olf else None, r)
+            move = LevelTransfer(hierarchy.levels[l - 1], hierarchy.levels[l],
+                                 olf.layout if olf else None, r)
+            u = move.velocity(u, old_u)
+            h0 = move.velocity(h0, old_h0, solenoidal=False)
+            h1 = move.velocity(h1, old_h1, solenoidal=False)
+            p = move.cell_values(p, old_p)
+            psi = move.cell_values(psi, old_psi)
         for c in range(3):
             _put(lf.u[c], u[c], dt)
             _put(lf.H[c][0], h0[c], dt)

@@ -11,8 +11,8 @@ next regrid) with ``body_pad`` cells; level l+1 covers level l's cells where |ω
 ``thresholds[l]``; regrids follow `tifish.amr.adapt`'s cadence rule.
 
 Metrics: ``cd_towed``, ``cd_fixed`` (mean over the last ``average`` D/U), ``cd_rel_diff``;
-``body_outside_finest`` (steps at which a Lagrangian point's support left the finest level;
-the run checks before every step); ``regrid_jump`` (the largest change of the drag across a
+``body_outside_finest`` (steps at which a Lagrangian point's support left the finest level:
+the body checks every point before it forces, and the run stops at the first); ``regrid_jump`` (the largest change of the drag across a
 regrid, after the start-up's first D/U, relative to the mean drag) beside ``step_jump`` (the
 same over the steps without a regrid); ``regrids``; ``max_div`` (after the last step, at the
 run's tolerance, max |∇·u| h_f/U) and ``regrid_div`` (the largest max |∇·u| h_f/U straight
@@ -51,7 +51,7 @@ def sphere_run(cfg: dict, towed: bool, log_every: int = 0) -> dict:
     from tifish.amr.adapt import LOOKAHEAD, Adaptive
     from tifish.amr.flow import AMRFlow
     from tifish.amr.hierarchy import Hierarchy
-    from tifish.amr.patch import FinestLevelBody, FinestPatch
+    from tifish.amr.patch import FinestLevelBody, FinestPatch, SupportError
     from tifish.amr.tagging import TagRule
     from tifish.body.sphere import sphere_cloud
     from tifish.flow.boundary import Boundary
@@ -109,21 +109,25 @@ def sphere_run(cfg: dict, towed: bool, log_every: int = 0) -> dict:
         if adapt.due(flow):
             before = flow.hier
             flow = adapt.regrid(flow, dt, patch)
-            if flow.hier is not before:
+            if flow.hier is not before:     # a diagnostic, not timed
+                ti.sync()
+                wall += time.perf_counter() - t0
                 regrid_steps.append(n)
                 regrid_div = max(regrid_div, flow.max_divergence() * h / U)
-        if patch.violations(points(flow.time + dt), body.width):
+                t0 = time.perf_counter()
+        try:     # the body checks every point's support before it forces (moving body)
+            flow.step(dt)
+        except SupportError:
             outside += 1
-        flow.step(dt)
+            break
         ti.sync()
         wall += time.perf_counter() - t0
         if log_every and n % log_every == 0:
             print(f"t={flow.time:.3f} step={n}/{steps} cd={body.force[0] / q:.4f} "
                   f"cells={flow.hier.active_cells_per_level()} regrids={adapt.regrids} "
                   f"wall={wall:.0f}s", flush=True)
-    sign = 1.0
     t, force, _ = body.force_history()
-    cd = sign * force[:, 0] / q
+    cd = force[:, 0] / q
     window = (t > t_end - cfg["average"]) & (t <= t_end)
     cd_mean = float(np.mean(cd[window]))
     jumps = np.abs(np.diff(cd))           # jumps[k]: step k+1 → k+2 (1-based steps)
@@ -135,7 +139,8 @@ def sphere_run(cfg: dict, towed: bool, log_every: int = 0) -> dict:
     regrid_jump = float(np.max(jumps[at_regrid & late], initial=0.0)) / abs(cd_mean)
     step_jump = float(np.max(jumps[~at_regrid & late], initial=0.0)) / abs(cd_mean)
     return {"cd": cd_mean, "steps": steps, "wall_s": wall, "regrids": adapt.regrids,
-            "regrid_wall_s": adapt.wall, "regrid_timings": dict(adapt.timings), "body_outside_finest": outside,
+            "regrid_wall_s": adapt.wall, "regrid_timings": dict(adapt.timings),
+            "body_outside_finest": outside,
             "regrid_jump": regrid_jump, "step_jump": step_jump, "regrid_div": regrid_div,
             "max_div": flow.max_divergence() * h / U,
             "cells_per_level": flow.hier.active_cells_per_level(),
