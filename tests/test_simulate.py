@@ -64,7 +64,11 @@ def test_results_hold_every_group_and_consistent_forces(clean_run):
     # Head z is world z for this swimmer: the planar f(s) carries the x, y part of the total.
     np.testing.assert_allclose(R_total[:, :2], res["fluid/skin_total_force"][:, :2], rtol=1e-10, atol=1e-14)
     f = res["fluid/force"]
-    np.testing.assert_allclose(res["fluid/pressure_force"] + res["fluid/viscous_force"], f, rtol=1e-12, atol=1e-18)
+    # The load on the body: traction, momentum flux and the fluid layer's momentum rate.
+    parts = (res["fluid/pressure_force"] + res["fluid/viscous_force"] + res["fluid/flux_force"]
+             + res["fluid/layer_force"])
+    np.testing.assert_allclose(parts, f, rtol=1e-12, atol=1e-18)
+    assert np.abs(res["fluid/layer_force"]).max() > 0.01 * np.abs(f).max()
     assert np.all(np.isfinite(res["beam/M"])) and np.abs(res["beam/M"][-1]).max() > 0
     # Free ends: M vanishes at snout and tail.
     assert np.abs(res["beam/M"][:, [0, -1]]).max() <= 1e-12 * np.abs(res["beam/M"]).max()

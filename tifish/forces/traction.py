@@ -177,13 +177,18 @@ class SkinStress:
       about the centre of mass at t (``kinematics.com_position(t)``);
     - ``total_pressure_force``, ``total_viscous_force`` (3,) N world;
     - with ``momentum_flux``: ``flux_force`` (S,2) N/m head frame and ``total_flux_force``
-      (3,) N world, both included in ``force``, ``total_force`` and ``total_torque``.
+      (3,) N world, both included in ``force``, ``total_force`` and ``total_torque``;
+    - with ``layer``: ``layer_momentum`` (S,3) kg/s (momentum per length, world frame) and
+      ``layer_angular_momentum`` (3,) kg m²/s about the centre of mass of the fluid between
+      the skin and the stress surface (`tifish.forces.layer`); their rates, which the caller
+      takes over the output times, are the rest of the force on the body.
     """
 
     def __init__(self, grid_or_solver, kinematics, offset: float | None = None,
                  viscosity: float | None = None, resolution: float = 1.0,
                  method: str = "hat", stations: np.ndarray | None = None,
-                 momentum_flux: bool = False, density: float | None = None):
+                 momentum_flux: bool = False, density: float | None = None,
+                 layer: bool = False):
         if method not in METHODS:
             raise ValueError(f"method must be one of {METHODS}, not {method!r}")
         self.source = grid_or_solver
@@ -204,8 +209,14 @@ class SkinStress:
         self.momentum_flux = bool(momentum_flux)
         self.density = density if density is not None else getattr(grid_or_solver, "density",
                                                                     None)
-        if self.momentum_flux and self.density is None:
-            raise ValueError("momentum_flux needs a density (or a solver)")
+        self.layer = bool(layer)
+        if (self.momentum_flux or self.layer) and self.density is None:
+            raise ValueError("momentum_flux and layer need a density (or a solver)")
+        if self.layer:
+            from tifish.forces.layer import volume_factor
+
+            self._layer_factor = volume_factor(kinematics.morphology, self.skin.station,
+                                               self.offset)
 
     @property
     def n_faces(self) -> int:
@@ -224,8 +235,17 @@ class SkinStress:
         out = {"pressure_force": pressure, "viscous_force": viscous,
                "total_pressure_force": fp.sum(axis=0), "total_viscous_force": fv.sum(axis=0)}
         force = pressure + viscous
+        w = self.skin.face_velocity(t) if (self.momentum_flux or self.layer) else None
+        if self.layer:
+            from tifish.forces.layer import face_momentum
+
+            pf = face_momentum(surface.areas, self._layer_factor, self.traction.vel, w,
+                               self.offset, self.density)
+            out["layer_momentum"] = (self.segments.station_forces(pf)
+                                     / self.segments.weights[:, None])
+            out["layer_angular_momentum"] = total_force_torque(surface.centres, pf, centre)[1]
         if self.momentum_flux:
-            ff = self.traction.flux(self.density, self.skin.face_velocity(t))
+            ff = self.traction.flux(self.density, w)
             out["flux_force"] = self.segments.per_length(ff, R)
             out["total_flux_force"] = ff.sum(axis=0)
             force = force + out["flux_force"]

@@ -38,7 +38,11 @@ class Preset:
     dt: fixed time step (s), or None for a CFL-limited step (`cfl`, capped at `max_dt`).
     output_interval: s between stored frames. point_spacing: Lagrangian spacing / finest cell.
     skin_offset: stress surface distance outside the skin, in finest cells (paper: 20 µm / 15.1
-    µm = 1.33). pressure_tolerance: relative residual of the pressure solve.
+    µm = 1.33). layer_correction: the loads are the force on the body alone (True: the
+    traction on the stress surface less the momentum flux through it and the rate of the
+    momentum of the fluid layer between it and the skin, `tifish.forces.layer`), or the
+    traction alone, as the paper (False; its error is first order in the offset).
+    pressure_tolerance: relative residual of the pressure solve.
     checkpoint_every: wall-clock seconds between checkpoints.
     duration: simulate only the first `duration` seconds of the sequence (None: all of it).
     """
@@ -55,6 +59,7 @@ class Preset:
     output_interval: float = 5e-4
     point_spacing: float = 0.75
     skin_offset: float = 1.33
+    layer_correction: bool = True
     density: float = WATER_DENSITY
     viscosity: float = WATER_VISCOSITY
     pressure_tolerance: float = 1e-3

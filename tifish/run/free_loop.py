@@ -126,7 +126,7 @@ class FreeFlowRun(FlowRun):
         kin = BodyKinematics(self.swum_sequence())
         n = len(self.frames["force"])
         time = self.output_times[:n]
-        force = np.asarray(self.frames["force"])
+        force = self.body_loads(kin, time)
         data, _ = compute(kin, time, force, np.zeros(force.shape[:2]))
         data.update(self._fluid_datasets(n))
         traj = self.body.trajectory_arrays()

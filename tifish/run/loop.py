@@ -25,7 +25,8 @@ class FlowDiverged(RuntimeError):
 DIVERGENCE_SPEED_FACTOR = 100.0
 
 FRAME_KEYS = ("force", "pressure_force", "viscous_force", "total_force", "total_torque",
-              "ib_force", "ib_torque", "max_divergence", "slip")
+              "ib_force", "ib_torque", "max_divergence", "slip", "layer_momentum",
+              "layer_angular_momentum", "ib_load")
 
 #: Entries of a capture besides the solver's (tagged ``"<tag>:solver...."``), always present.
 RUN_ENTRIES = tuple(f"frames/{k}" for k in FRAME_KEYS) + (
@@ -58,9 +59,14 @@ class FlowRun:
         volume = float(np.trapezoid(kin.morphology.area(s_fine), s_fine))
         self.cloud = cloud
         self.body = self._make_body(cloud, volume)
+        from tifish.forces.segments import Segments
+
+        self._ib_segments = Segments(cloud.station, kin.s, "hat")
         self.solver.forcings = [self._forcing(self.body)]
         self.stress = SkinStress(self._stress_source(), self.stress_kinematics(),
-                                 offset=cfg.skin_offset * h)
+                                 offset=cfg.skin_offset * h,
+                                 momentum_flux=cfg.layer_correction, density=cfg.density,
+                                 layer=True)
         n_out = int(np.floor((self.t_end - self.t_start) / cfg.output_interval + 1e-9)) + 1
         self.output_times = self.t_start + cfg.output_interval * np.arange(n_out)
         self.solver.time = self.t_start
@@ -149,12 +155,40 @@ class FlowRun:
 
     def _sample(self, t: float) -> None:
         sample = self.stress.sample(t)
-        for key in ("force", "pressure_force", "viscous_force", "total_force", "total_torque"):
+        for key in ("force", "pressure_force", "viscous_force", "total_force", "total_torque",
+                    "layer_momentum", "layer_angular_momentum"):
             self.frames[key].append(np.asarray(sample[key], float))
         self.frames["ib_force"].append(np.asarray(self.body.force, float).copy())
         self.frames["ib_torque"].append(np.asarray(self.body.torque, float).copy())
+        self.frames["ib_load"].append(self._ib_station_load())
         self.frames["max_divergence"].append(float(self.solver.max_divergence()))
         self.frames["slip"].append(float(self.body.slip))
+
+    def _ib_station_load(self) -> np.ndarray:
+        """(2,S,3) per length, world frame, binned onto the stations by each point's own: the
+        forcing's push on the body −ρ Σ F ΔV (N/m) over the last step and the momentum ρ Σ U_b
+        ΔV (kg/s) of the fluid the forcing holds to the body. Push + d/dt momentum is the
+        immersed boundary's own load on the body (`tifish.flow.ib`), a second measure of f(s)
+        beside the skin stress, free of the stress surface's offset."""
+        b, seg = self.body, self._ib_segments
+        dv = np.asarray(b.volume_np, float)[:, None]
+        # before the first step the forcing has pushed nothing (its fields do not exist yet)
+        forcing = b.Ftot.to_numpy() if getattr(b, "_fields_made", False) else np.zeros(dv.shape[:1] + (3,))
+        push = -self.cfg.density * np.asarray(forcing, float) * dv
+        held = self.cfg.density * np.asarray(b.state(self.time)[1], float) * dv
+        return np.stack([seg.station_forces(push), seg.station_forces(held)]) \
+            / seg.weights[None, :, None]
+
+    def ib_loads(self, kin, time: np.ndarray) -> np.ndarray:
+        """The immersed boundary's load per length on the body (T,S,2) N/m, head frame, at the
+        sampled output times (T,) s (`_ib_station_load`)."""
+        from tifish.forces.layer import rate
+
+        load = np.asarray(self.frames["ib_load"], float)
+        if not len(time):
+            return np.zeros((0, len(kin.s), 2))
+        world = load[:, 0] + rate(time, load[:, 1])
+        return np.einsum("tsi,tij->tsj", world, kin.head_frame(time).rotation)[..., :2]
 
     # --- checkpoints ---------------------------------------------------------------------
     def capture(self) -> tuple[dict[str, np.ndarray], dict]:
@@ -228,20 +262,52 @@ class FlowRun:
 
         n = len(self.frames["force"])
         time = self.output_times[:n]
-        force = np.asarray(self.frames["force"])
+        force = self.body_loads(self.kin, time)
         data, _ = compute(self.kin, time, force, np.zeros(force.shape[:2]))
         data.update(self._fluid_datasets(n))
         return data
+
+    def body_loads(self, kin, time: np.ndarray) -> np.ndarray:
+        """The fluid's force per length on the body (T,S,2) N/m, head frame, at the sampled
+        output times (T,) s: the sampled traction (and momentum flux), less the layer's
+        momentum rate when the preset asks for it (`tifish.forces.layer`)."""
+        force = np.asarray(self.frames["force"], float)
+        if self.cfg.layer_correction and len(time):
+            from tifish.forces.layer import layer_force
+
+            force = force + layer_force(time, np.asarray(self.frames["layer_momentum"]),
+                                        kin.head_frame(time).rotation)
+        return force
 
     def _fluid_datasets(self, n: int) -> dict[str, np.ndarray]:
         """The flow's own datasets of results.h5 for the first n frames."""
         data = {}
         data["fluid/pressure_force"] = np.asarray(self.frames["pressure_force"])
         data["fluid/viscous_force"] = np.asarray(self.frames["viscous_force"])
-        data["fluid/skin_total_force"] = np.asarray(self.frames["total_force"])
-        data["fluid/skin_total_torque"] = np.asarray(self.frames["total_torque"])
+        total = np.asarray(self.frames["total_force"], float)
+        torque = np.asarray(self.frames["total_torque"], float)
+        if self.cfg.layer_correction and n:
+            from tifish.forces.layer import layer_total
+
+            time = self.output_times[:n]
+            momentum = np.asarray(self.frames["layer_momentum"], float)
+            layer_f, layer_t = layer_total(
+                time, np.einsum("s,tsi->ti", self.stress.segments.weights, momentum),
+                np.asarray(self.frames["layer_angular_momentum"], float),
+                self.stress_kinematics().com_velocity(time))
+            total, torque = total + layer_f, torque + layer_t
+        data["fluid/skin_total_force"] = total
+        data["fluid/skin_total_torque"] = torque
         data["fluid/ib_total_force"] = np.asarray(self.frames["ib_force"])
         data["fluid/ib_total_torque"] = np.asarray(self.frames["ib_torque"])
+        if n:
+            time = self.output_times[:n]
+            kin = self.stress_kinematics()
+            data["fluid/layer_force"] = (self.body_loads(kin, time)
+                                         - np.asarray(self.frames["force"], float))
+            data["fluid/ib_force"] = self.ib_loads(kin, time)
+            data["fluid/flux_force"] = (np.asarray(self.frames["force"], float)
+                                        - data["fluid/pressure_force"] - data["fluid/viscous_force"])
         data["flow/max_divergence"] = np.asarray(self.frames["max_divergence"])
         data["flow/ib_slip"] = np.asarray(self.frames["slip"])
         data["grid/cells"] = np.full((n, 1), int(np.prod(self.domain.shape)))

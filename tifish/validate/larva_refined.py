@@ -15,12 +15,19 @@ of the beat-mean fluid power from the last 5 % of the body), active cells per le
 time, regrids; across runs ``convergence_ratio`` = |M₂ − M₃| / |M₁ − M₂| on peak |M| (first
 order gives 0.5, second 0.25), ``finest_rel_diff`` = |M₂ − M₃| / M₃ and ``field_rel_diff``
 (the L2 difference of M(s, t) between the two finest runs over the last beat, relative to
-the finest's norm). The issue's power balance (fluid energy budget against the body's
+the finest's norm). The loads are the force on the body (`Preset.layer_correction`: the
+skin traction less the momentum flux and the fluid layer's momentum rate,
+`tifish.forces.layer`); beside them each run reports ``peak_M_traction`` (the traction alone,
+as the paper) and ``peak_M_ib`` (the immersed boundary's own load per station,
+``fluid/ib_force``), and the convergence figures of both (``traction``, ``ib``), so the
+offset's share of the refinement trend is measured. ``TIFISH_KEEP_RESULTS`` = a folder keeps
+each run's results.h5 there. The issue's power balance (fluid energy budget against the body's
 power) is not computed here (not built).
 """
 from __future__ import annotations
 
 import os
+import shutil
 import tempfile
 import time
 
@@ -37,8 +44,27 @@ LEVELS = {32.0: (2, (25.0,)), 64.0: (2, (25.0,)), 128.0: (3, (25.0, 250.0)),
           256.0: (3, (25.0, 250.0))}
 
 
-def beat_metrics(res) -> dict:
-    """Per-run metrics over the last tail beat (module docstring)."""
+def peak_moment(kin, res, force: np.ndarray) -> tuple[float, np.ndarray]:
+    """(peak |M| over the last beat, M over the last beat (T',S)) of the beam under the head-
+    frame load ``force`` (T,S,2) N/m at the results' times."""
+    from tifish.beam.dynamics import compute
+
+    time = res["time"]
+    last = time >= time[-1] - 1.0 / FREQUENCY - 1e-12
+    data, _ = compute(kin, time, force, np.zeros(force.shape[:2]))
+    M = data["beam/M"][last]
+    return float(np.max(np.abs(M))), M
+
+
+def convergence(M1: float, M2: float, M3: float) -> dict:
+    """convergence_ratio and finest_rel_diff of three peak moments, coarse to fine."""
+    return {"convergence_ratio": abs(M2 - M3) / max(abs(M1 - M2), 1e-300),
+            "finest_rel_diff": abs(M2 - M3) / abs(M3)}
+
+
+def beat_metrics(res, kin=None) -> dict:
+    """Per-run metrics over the last tail beat (module docstring); with the kinematics
+    ``kin`` also the peak moments of the traction alone and of the immersed boundary's load."""
     time_ = res["time"]
     s = res["s"]
     last = time_ >= time_[-1] - 1.0 / FREQUENCY - 1e-12
@@ -57,10 +83,15 @@ def beat_metrics(res) -> dict:
             "beam_residual_rms": base["residual_rms"],
             "tail_power_share": float(np.trapezoid(per_length[tail], s[tail]) / total)
             if total != 0 else float("nan"),
-            "cells_per_level": [int(c) for c in res["grid/cells"][-1]]}
+            "cells_per_level": [int(c) for c in res["grid/cells"][-1]]} | (
+        {} if kin is None else {
+            "peak_M_traction": peak_moment(
+                kin, res, res["fluid/pressure_force"] + res["fluid/viscous_force"])[0],
+            "peak_M_ib": peak_moment(kin, res, res["fluid/ib_force"])[0]})
 
 
 def run(preset: str = "quick") -> dict:
+    from tifish.body.kinematics import BodyKinematics
     from tifish.io.results import read_results
     from tifish.io.sequence import write_sequence
     from tifish.run.simulate import simulate
@@ -72,7 +103,10 @@ def run(preset: str = "quick") -> dict:
     runs, per_run = [], []
     with tempfile.TemporaryDirectory() as tmp:
         seq_path = os.path.join(tmp, "steady.h5")
-        write_sequence(seq_path, steady_swimmer(frequency=FREQUENCY, cycles=p["cycles"]))
+        seq = steady_swimmer(frequency=FREQUENCY, cycles=p["cycles"])
+        write_sequence(seq_path, seq)
+        kin = BodyKinematics(seq)
+        keep = os.environ.get("TIFISH_KEEP_RESULTS", "").strip()
         for cells in p["cells"]:
             levels, thresholds = LEVELS[cells]
             out = os.path.join(tmp, f"r{cells:g}.h5")
@@ -82,7 +116,10 @@ def run(preset: str = "quick") -> dict:
                                 "vorticity_thresholds": list(thresholds),
                                 "checkpoint_every": 1e9})
             res = read_results(out)
-            m = beat_metrics(res)
+            if keep:
+                os.makedirs(keep, exist_ok=True)
+                shutil.copyfile(out, os.path.join(keep, f"larva_refined_{cells:g}.h5"))
+            m = beat_metrics(res, kin)
             m.update({"cells_per_length": cells, "levels": levels,
                       "wall_s": time.perf_counter() - t0})
             runs.append(res)
@@ -90,11 +127,11 @@ def run(preset: str = "quick") -> dict:
     M1, M2, M3 = (m["peak_M"] for m in per_run)
     last = runs[-1]["time"] >= runs[-1]["time"][-1] - 1.0 / FREQUENCY - 1e-12
     fine, mid = runs[-1]["beam/M"][last], runs[-2]["beam/M"][last]
-    metrics = {"runs": per_run,
-               "convergence_ratio": abs(M2 - M3) / max(abs(M1 - M2), 1e-300),
-               "finest_rel_diff": abs(M2 - M3) / M3,
+    metrics = {"runs": per_run, **convergence(M1, M2, M3),
                "field_rel_diff": float(np.linalg.norm(fine - mid) / np.linalg.norm(fine)),
-               "wave_speed_ratio": per_run[-1]["wave_speed_ratio"]}
+               "wave_speed_ratio": per_run[-1]["wave_speed_ratio"],
+               "traction": convergence(*(m["peak_M_traction"] for m in per_run)),
+               "ib": convergence(*(m["peak_M_ib"] for m in per_run))}
     reference = {"convergence_ratio_max": 0.5, "finest_rel_diff_max": 0.05,
                  "field_rel_diff_max": 0.05, "wave_speed_ratio_paper": 2.15,
                  "source": "Voesenek et al. 2020 (fluid power dominates the resultant)"}
