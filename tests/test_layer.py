@@ -1,61 +1,39 @@
 import numpy as np
 import pytest
-from scipy.integrate import quad
-
-from tifish.forces.layer import (ellipse_perimeter, face_momentum, layer_force, layer_total,
-                                 rate, volume_factor)
+from tifish.forces.layer import layer_force, layer_total, rate
 
 
-@pytest.mark.parametrize("a,b,rel", [(1.0, 1.0, 1e-12), (2e-4, 3e-4, 1e-9), (1.0, 0.2, 1e-6),
-                                     (1.0, 0.05, 6e-5), (1.0, 0.0, 4.1e-4)])
-def test_ellipse_perimeter_against_quadrature(a, b, rel):
-    exact = 4 * quad(lambda t: np.hypot(a * np.sin(t), b * np.cos(t)), 0, np.pi / 2,
-                     epsabs=0, epsrel=1e-13, limit=200)[0]
-    assert ellipse_perimeter(a, b) == pytest.approx(exact, rel=rel)
-
-
-def test_volume_factor_against_an_offset_polygon():
-    """λ against the offset curve of a finely sampled ellipse: its area (shoelace) less the
-    ellipse's, over d times its perimeter."""
-    class Shape:
-        def width_at(self, s):
-            return np.full(np.shape(s), 4e-4)
-
-        def height_at(self, s):
-            return np.full(np.shape(s), 1e-4)
-
-    a, b, d = 2e-4, 5e-5, 4e-5
-    t = np.linspace(0, 2 * np.pi, 200001)[:-1]
-    x, y = a * np.cos(t), b * np.sin(t)
-    n = np.stack([b * np.cos(t), a * np.sin(t)])
-    n /= np.linalg.norm(n, axis=0)
-    X, Y = x + d * n[0], y + d * n[1]
-    area = 0.5 * abs(np.sum(X * np.roll(Y, -1) - np.roll(X, -1) * Y))
-    perimeter = np.sum(np.hypot(np.roll(X, -1) - X, np.roll(Y, -1) - Y))
-    brute = (area - np.pi * a * b) / (d * perimeter)
-    assert volume_factor(Shape(), np.array([0.0]), d)[0] == pytest.approx(brute, rel=1e-6)
-
-
-def test_layer_volume_matches_the_mesh_volumes(sequence):
-    """Σ d A λ over the offset skin's faces = the volume between the offset skin and the skin
-    (divergence theorem on both meshes), to the taper's tilt that the offset neglects."""
+def test_layer_momentum_is_the_fluid_between_the_skin_and_the_surface(sequence):
+    """A uniform stream U on the grid: the layer's momentum is ρ U times the volume between
+    the offset skin and the skin (both meshes' own volumes, divergence theorem), to the
+    taper's tilt that the in-plane offset neglects; its angular momentum about a point c is
+    ρ (x̄_layer − c) × U V; the per-length values integrate back to the total."""
+    import tifish
     from tifish.body.kinematics import BodyKinematics
     from tifish.body.skin import skin_mesh
-    from tifish.forces.offset import OffsetSkin
+    from tifish.flow.grid import Grid
+    from tifish.forces.layer import LayerMomentum
+    from tifish.forces.segments import trapezoid_weights
 
+    tifish.init(arch="cpu", precision="f64", quiet=True)
     kin = BodyKinematics(sequence)
-    h, d = 2e-5, 3e-5
-    skin = OffsetSkin(kin, h, offset=d)
+    h, d, rho = 4e-5, 6e-5, 1000.0
     t = float(kin.t_start) + 2e-3
-    surface = skin.surface(t)
-    lam = volume_factor(kin.morphology, skin.station, d)
-    u = np.tile([0.1, -0.2, 0.05], (surface.n_faces, 1))
-    total = face_momentum(surface.areas, lam, u, u, d, 1000.0).sum(0)
-    body = skin_mesh(kin, t, n_around=skin.n_around, n_along=skin.n_along).volume
-    layer = surface.enclosed_volume() - body
-    np.testing.assert_allclose(total, 1000.0 * layer * u[0], rtol=0.02)
-    # and without λ (the offset surface's area times d) it would be visibly larger
-    assert np.sum(d * surface.areas) > 1.05 * layer
+    body = skin_mesh(kin, t, n_around=64, n_along=200)
+    lo, hi = body.bounds[0] - 6 * h, body.bounds[1] + 6 * h
+    shape = tuple(int(n) for n in np.ceil((hi - lo) / h))
+    grid = Grid(shape, h, tuple(lo))
+    U = np.array([0.1, -0.2, 0.05])
+    grid.set_velocity(*[np.full(np.shape(grid.face_points(a))[:-1], U[a]) for a in range(3)])
+    layer = LayerMomentum(kin, h, d, kin.s, rho, grid.dtype)
+    per_length, angular = layer.sample([grid], t, np.zeros(3))
+    outer = skin_mesh(kin, t, n_around=64, n_along=200, offset=d)
+    volume = outer.volume - body.volume
+    total = trapezoid_weights(kin.s) @ per_length
+    np.testing.assert_allclose(total, rho * volume * U, rtol=0.01)
+    centroid = (outer.center_mass * outer.volume - body.center_mass * body.volume) / volume
+    np.testing.assert_allclose(angular, rho * volume * np.cross(centroid, U),
+                               rtol=0.02, atol=1e-3 * np.abs(angular).max())
 
 
 def test_rate_is_exact_for_quadratics_on_uneven_times():

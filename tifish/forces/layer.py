@@ -15,41 +15,56 @@ cells) that is an error of first order in h with a large constant (about 0.3 at 
 tail fin for h = ℓ/64), so the traction alone cannot converge to the force on the body as the
 grid is refined; with the layer term it does, and the result no longer depends on d.
 
-Layer volume per face: ``d A_f λ(s_f)`` with, for an elliptical section of perimeter P, the
-exact (Steiner) ratio of the layer's cross-section d P + π d² to d times the offset
-perimeter P + 2π d: λ = (P + π d) / (P + 2π d). The velocity across the layer is taken
-linear from the skin's (no slip: the surface's own w) to the fluid's u at the surface.
+The layer's momentum is sampled on the surface halfway through it (offset d/2): by Steiner's
+formula the layer's cross-section of a convex section of perimeter P is d P + π d², which is
+d times the perimeter P + π d of the halfway curve exactly, so ρ d Σ_f A_f u_f over the
+halfway surface's faces is the midpoint rule across the layer on the exact volume (the
+in-plane offset neglects the taper's tilt, `tifish.body.skin`). The velocity is interpolated
+from the grid, as the traction's is: the same discrete flow whose stress is integrated.
 """
 from __future__ import annotations
 
 import numpy as np
 
 
-def ellipse_perimeter(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Ramanujan's (second) perimeter (m) of ellipses of semi-axes a, b (m): relative error
-    1e-6 at b/a = 0.2, 5e-5 at 0.05 and 4e-4 for a flat one (b = 0), always low."""
-    a, b = np.asarray(a, float), np.asarray(b, float)
-    total = np.maximum(a + b, 1e-300)
-    hh = ((a - b) / total) ** 2
-    return np.pi * total * (1 + 3 * hh / (10 + np.sqrt(4 - 3 * hh)))
+class LayerMomentum:
+    """The momentum of the fluid between the skin of ``kinematics`` and its offset surface.
 
+    h: finest cell (m, sizes the halfway surface's triangles as the stress surface's);
+    offset: the stress surface's distance d (m); stations: (S,) m; density kg/m³.
+    ``sample(grids, t, centre)`` reads the current velocity (grids finest first, as
+    `tifish.forces.traction`) and returns (momentum per length (S,3) kg/s, world frame, and
+    the angular momentum (3,) kg m²/s about ``centre`` (3,) m).
+    """
 
-def volume_factor(morphology, s: np.ndarray, offset: float) -> np.ndarray:
-    """λ(s) (S,): the layer's volume at stations s (m) over offset × the offset surface's area."""
-    perimeter = ellipse_perimeter(0.5 * morphology.width_at(s), 0.5 * morphology.height_at(s))
-    d = float(offset)
-    return (perimeter + np.pi * d) / (perimeter + 2 * np.pi * d)
+    def __init__(self, kinematics, h: float, offset: float, stations: np.ndarray,
+                 density: float, dtype=None, resolution: float = 1.0):
+        from tifish.forces.offset import OffsetSkin
+        from tifish.forces.segments import Segments
+        from tifish.forces.traction import SurfaceTraction
 
+        self.offset = float(offset)
+        self.density = float(density)
+        self.skin = OffsetSkin(kinematics, h, offset=0.5 * self.offset, resolution=resolution)
+        self.segments = Segments(self.skin.station, stations, "hat",
+                                 width=kinematics.length / max(self.skin.n_along - 1, 1))
+        self.sampler = SurfaceTraction(self.skin.station.shape[0], dtype)
 
-def face_momentum(areas: np.ndarray, factor: np.ndarray, velocity: np.ndarray,
-                  surface_velocity: np.ndarray, offset: float, density: float) -> np.ndarray:
-    """Momentum (F,3) kg m/s of the layer under each face: ρ d A λ (u + w) / 2.
+    def face_momentum(self, grids, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """(face centres (F,3) m, momentum (F,3) kg m/s of the layer under each face)."""
+        from tifish.forces.traction import assign_levels
 
-    areas (F,) m², factor (F,) λ of each face's station, velocity (F,3) fluid at the face,
-    surface_velocity (F,3) the face's own (m/s), offset d (m), density kg/m³."""
-    volume = float(density) * float(offset) * np.asarray(areas, float) * np.asarray(factor, float)
-    mean = 0.5 * (np.asarray(velocity, float) + np.asarray(surface_velocity, float))
-    return volume[:, None] * mean
+        surface = self.skin.surface(t)
+        self.sampler.load(surface, assign_levels(surface.centres, grids))
+        self.sampler.sample(grids)
+        volume = self.offset * np.asarray(surface.areas, float)
+        return surface.centres, self.density * volume[:, None] * self.sampler.vel.astype(float)
+
+    def sample(self, grids, t: float, centre) -> tuple[np.ndarray, np.ndarray]:
+        centres, pf = self.face_momentum(grids, t)
+        per_length = self.segments.station_forces(pf) / self.segments.weights[:, None]
+        arm = centres - np.asarray(centre, float)
+        return per_length, np.cross(arm, pf).sum(axis=0)
 
 
 def rate(time: np.ndarray, values: np.ndarray) -> np.ndarray:

@@ -213,10 +213,10 @@ class SkinStress:
         if (self.momentum_flux or self.layer) and self.density is None:
             raise ValueError("momentum_flux and layer need a density (or a solver)")
         if self.layer:
-            from tifish.forces.layer import volume_factor
+            from tifish.forces.layer import LayerMomentum
 
-            self._layer_factor = volume_factor(kinematics.morphology, self.skin.station,
-                                               self.offset)
+            self._layer = LayerMomentum(kinematics, h, self.offset, s, self.density,
+                                        grids[0].dtype, resolution)
 
     @property
     def n_faces(self) -> int:
@@ -235,17 +235,11 @@ class SkinStress:
         out = {"pressure_force": pressure, "viscous_force": viscous,
                "total_pressure_force": fp.sum(axis=0), "total_viscous_force": fv.sum(axis=0)}
         force = pressure + viscous
-        w = self.skin.face_velocity(t) if (self.momentum_flux or self.layer) else None
         if self.layer:
-            from tifish.forces.layer import face_momentum
-
-            pf = face_momentum(surface.areas, self._layer_factor, self.traction.vel, w,
-                               self.offset, self.density)
-            out["layer_momentum"] = (self.segments.station_forces(pf)
-                                     / self.segments.weights[:, None])
-            out["layer_angular_momentum"] = total_force_torque(surface.centres, pf, centre)[1]
+            out["layer_momentum"], out["layer_angular_momentum"] = self._layer.sample(
+                grids, t, centre)
         if self.momentum_flux:
-            ff = self.traction.flux(self.density, w)
+            ff = self.traction.flux(self.density, self.skin.face_velocity(t))
             out["flux_force"] = self.segments.per_length(ff, R)
             out["total_flux_force"] = ff.sum(axis=0)
             force = force + out["flux_force"]
