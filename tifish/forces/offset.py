@@ -129,15 +129,28 @@ class OffsetSkin:
         return Surface.from_mesh(self.mesh(t))
 
     def face_velocity(self, t: float, step: float | None = None) -> np.ndarray:
-        """Velocity (F,3) m/s of the face centres at t (s): central differences of the mesh,
-        whose vertices follow the body (one-sided at the ends of the sequence).
+        """Velocity (F,3) m/s of the face centres at t (s), world frame: the head frame's
+        motion v₀ + R (ω × x + ẋ) of each head-frame centre x, with ẋ (the deformation) by
+        central differences of the head-frame mesh (one-sided at the ends of the sequence).
+        Only the head frame at t itself is asked for, so a free body's kinematics, known at
+        its current time only, serves too.
 
         step: the difference step (s), default 1e-6 of the sequence duration.
         """
+        from tifish.body.skin import head_frame_skin
+
         k = self.kin
         eps = 1e-6 * (k.t_end - k.t_start) if step is None else float(step)
         a, b = max(k.t_start, t - eps), min(k.t_end, t + eps)
-        return (self.surface(b).centres - self.surface(a).centres) / (b - a)
+
+        def centres(time: float) -> np.ndarray:
+            v, f = head_frame_skin(k, time, self.n_around, self.n_along, self.offset)
+            return v[f].mean(axis=1)
+
+        hf = k.head_frame(float(t))
+        x = centres(float(t))
+        x_dot = (centres(b) - centres(a)) / (b - a)
+        return hf.velocity + (np.cross(hf.omega, x) + x_dot) @ hf.rotation.T
 
     def _stations(self, t: float) -> np.ndarray:
         from tifish.body.skin import body_coordinates

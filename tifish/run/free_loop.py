@@ -120,10 +120,13 @@ class FreeFlowRun(FlowRun):
         time reached when that is not a frame)."""
         return swum_sequence(self.kin, self.body, source)
 
+    def results_kinematics(self):
+        return BodyKinematics(self.swum_sequence())
+
     def results(self) -> dict[str, np.ndarray]:
         from tifish.beam.dynamics import compute
 
-        kin = BodyKinematics(self.swum_sequence())
+        kin = self.results_kinematics()
         n = len(self.frames["force"])
         time = self.output_times[:n]
         force = self.body_loads(kin, time)

@@ -133,8 +133,10 @@ class FlowRun:
         if span > 1e-12 * max(1.0, abs(target)):
             n = max(1, int(np.ceil(span / self.time_step() - 1e-9)))
             dt = span / n
+            self._impulse = None
             for _ in range(n):
                 self._step(dt)
+                self._add_impulse(dt)
                 self.steps += 1
             self.solver.time = self.time = target
         self.body.history.clear()
@@ -164,30 +166,39 @@ class FlowRun:
         self.frames["max_divergence"].append(float(self.solver.max_divergence()))
         self.frames["slip"].append(float(self.body.slip))
 
+    def _add_impulse(self, dt: float) -> None:
+        """Add the step's forcing impulse F dt (m/s per point) to the output interval's."""
+        step = np.asarray(self.body.Ftot.to_numpy(), float) * dt
+        self._impulse = step if self._impulse is None else self._impulse + step
+
     def _ib_station_load(self) -> np.ndarray:
         """(2,S,3) per length, world frame, binned onto the stations by each point's own: the
-        forcing's push on the body −ρ Σ F ΔV (N/m) over the last step and the momentum ρ Σ U_b
-        ΔV (kg/s) of the fluid the forcing holds to the body. Push + d/dt momentum is the
-        immersed boundary's own load on the body (`tifish.flow.ib`), a second measure of f(s)
-        beside the skin stress, free of the stress surface's offset."""
+        forcing's impulse on the body −ρ Σ ∫F dt ΔV over the output interval just ended
+        (N s/m) and the momentum ρ Σ U_b ΔV (kg/s) of the fluid the forcing holds to the body
+        now. Their changes over an interval, divided by it, are the immersed boundary's own
+        mean load on the body there (`tifish.flow.ib`): a second measure of f(s) beside the
+        skin stress, free of the stress surface's offset, and of the step-to-step jitter of
+        the forcing as points cross cells (a single step's force would carry it)."""
         b, seg = self.body, self._ib_segments
         dv = np.asarray(b.volume_np, float)[:, None]
-        # before the first step the forcing has pushed nothing (its fields do not exist yet)
-        forcing = b.Ftot.to_numpy() if getattr(b, "_fields_made", False) else np.zeros(dv.shape[:1] + (3,))
-        push = -self.cfg.density * np.asarray(forcing, float) * dv
+        impulse = getattr(self, "_impulse", None)
+        impulse = np.zeros(dv.shape[:1] + (3,)) if impulse is None else impulse
+        self._impulse = None
         held = self.cfg.density * np.asarray(b.state(self.time)[1], float) * dv
-        return np.stack([seg.station_forces(push), seg.station_forces(held)]) \
-            / seg.weights[None, :, None]
+        return np.stack([seg.station_forces(-self.cfg.density * impulse * dv),
+                         seg.station_forces(held)]) / seg.weights[None, :, None]
 
     def ib_loads(self, kin, time: np.ndarray) -> np.ndarray:
         """The immersed boundary's load per length on the body (T,S,2) N/m, head frame, at the
-        sampled output times (T,) s (`_ib_station_load`)."""
-        from tifish.forces.layer import rate
-
+        sampled output times (T,) s: the mean load of each output interval
+        (`_ib_station_load`), averaged over the two intervals beside each time (second
+        order; the end times take their one interval)."""
         load = np.asarray(self.frames["ib_load"], float)
-        if not len(time):
-            return np.zeros((0, len(kin.s), 2))
-        world = load[:, 0] + rate(time, load[:, 1])
+        if len(time) < 2:
+            return np.zeros((len(time), len(kin.s), 2))
+        span = np.diff(time)[:, None, None]
+        mean = (load[1:, 0] + np.diff(load[:, 1], axis=0)) / span      # (T-1,S,3)
+        world = np.concatenate([mean[:1], 0.5 * (mean[1:] + mean[:-1]), mean[-1:]])
         return np.einsum("tsi,tij->tsj", world, kin.head_frame(time).rotation)[..., :2]
 
     # --- checkpoints ---------------------------------------------------------------------
@@ -262,10 +273,14 @@ class FlowRun:
 
         n = len(self.frames["force"])
         time = self.output_times[:n]
-        force = self.body_loads(self.kin, time)
+        force = self.body_loads(self.results_kinematics(), time)
         data, _ = compute(self.kin, time, force, np.zeros(force.shape[:2]))
         data.update(self._fluid_datasets(n))
         return data
+
+    def results_kinematics(self):
+        """The motion the results describe (the prescribed one; a free run's swum one)."""
+        return self.kin
 
     def body_loads(self, kin, time: np.ndarray) -> np.ndarray:
         """The fluid's force per length on the body (T,S,2) N/m, head frame, at the sampled
@@ -291,10 +306,11 @@ class FlowRun:
 
             time = self.output_times[:n]
             momentum = np.asarray(self.frames["layer_momentum"], float)
+            kin = self.results_kinematics()
             layer_f, layer_t = layer_total(
                 time, np.einsum("s,tsi->ti", self.stress.segments.weights, momentum),
                 np.asarray(self.frames["layer_angular_momentum"], float),
-                self.stress_kinematics().com_velocity(time))
+                kin.com_velocity(time))
             total, torque = total + layer_f, torque + layer_t
         data["fluid/skin_total_force"] = total
         data["fluid/skin_total_torque"] = torque
@@ -302,7 +318,7 @@ class FlowRun:
         data["fluid/ib_total_torque"] = np.asarray(self.frames["ib_torque"])
         if n:
             time = self.output_times[:n]
-            kin = self.stress_kinematics()
+            kin = self.results_kinematics()
             data["fluid/layer_force"] = (self.body_loads(kin, time)
                                          - np.asarray(self.frames["force"], float))
             data["fluid/ib_force"] = self.ib_loads(kin, time)

@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from tifish.validate.larva_reference import FREQUENCY, reference_metrics
+from tifish.validate.larva_reference import FREQUENCY, beam_under, reference_metrics
 
 PRESETS = {
     "quick": {"cycles": 3.0, "cells_per_length": 16.0, "margin": 0.4},
@@ -120,6 +120,14 @@ def run(preset: str = "quick") -> dict:
     metrics["M_peak_free"], metrics["M_peak_prescribed"] = ref_free["M_peak"], ref_again["M_peak"]
     metrics["beam_residual_rms"] = ref_again["residual_rms"]
     metrics["beam_residual_rms_free_run"] = ref_free["residual_rms"]
+    # the same figures for the traction alone and for the immersed boundary's own load
+    for name, force in (("traction", res_again["fluid/pressure_force"]
+                         + res_again["fluid/viscous_force"]),
+                        ("ib", res_again["fluid/ib_force"])):
+        other = dict(res_again) | beam_under(kin, res_again, force)
+        metrics[f"beam_residual_rms_{name}"] = reference_metrics(other)["residual_rms"]
+        metrics[f"M_peak_{name}"] = reference_metrics(other)["M_peak"]
+        metrics[f"momentum_error_{name}"] = balance_errors(other, kin)["momentum_error"]
     metrics["M_wave_speed_over_curvature_wave_speed"] = \
         ref_again["M_wave_speed_over_curvature_wave_speed"]
     sel = last_beat(res_again["time"])

@@ -49,6 +49,16 @@ def wave_speed(signal: np.ndarray, time: np.ndarray, s_norm: np.ndarray, frequen
     return float(2 * np.pi / abs(slope)) if slope != 0 else float("inf")
 
 
+def beam_under(kin, res, force: np.ndarray) -> dict:
+    """The results datasets of the beam of ``kin`` under another head-frame load ``force``
+    (T,S,2) N/m at the results' times (the loads of `tifish.run.loop.FlowRun` side by side:
+    ``fluid/force``, the traction alone, ``fluid/ib_force``)."""
+    from tifish.beam.dynamics import compute
+
+    data, _ = compute(kin, res["time"], force, np.zeros(force.shape[:2]))
+    return data
+
+
 def reference_metrics(res, frequency: float = FREQUENCY) -> dict:
     """Metrics of one results file over its last full tail beat."""
     time = res["time"]

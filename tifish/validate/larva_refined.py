@@ -33,7 +33,7 @@ import time
 
 import numpy as np
 
-from tifish.validate.larva_reference import FREQUENCY, reference_metrics
+from tifish.validate.larva_reference import FREQUENCY, beam_under, reference_metrics
 
 PRESETS = {
     "quick": {"cells": (32.0, 64.0, 128.0), "cycles": 1.0},
@@ -44,16 +44,11 @@ LEVELS = {32.0: (2, (25.0,)), 64.0: (2, (25.0,)), 128.0: (3, (25.0, 250.0)),
           256.0: (3, (25.0, 250.0))}
 
 
-def peak_moment(kin, res, force: np.ndarray) -> tuple[float, np.ndarray]:
-    """(peak |M| over the last beat, M over the last beat (T',S)) of the beam under the head-
-    frame load ``force`` (T,S,2) N/m at the results' times."""
-    from tifish.beam.dynamics import compute
-
+def peak_moment(kin, res, force: np.ndarray) -> float:
+    """Peak |M| over the last beat of the beam under the head-frame load ``force`` (T,S,2)."""
     time = res["time"]
     last = time >= time[-1] - 1.0 / FREQUENCY - 1e-12
-    data, _ = compute(kin, time, force, np.zeros(force.shape[:2]))
-    M = data["beam/M"][last]
-    return float(np.max(np.abs(M))), M
+    return float(np.max(np.abs(beam_under(kin, res, force)["beam/M"][last])))
 
 
 def convergence(M1: float, M2: float, M3: float) -> dict:
@@ -86,8 +81,8 @@ def beat_metrics(res, kin=None) -> dict:
             "cells_per_level": [int(c) for c in res["grid/cells"][-1]]} | (
         {} if kin is None else {
             "peak_M_traction": peak_moment(
-                kin, res, res["fluid/pressure_force"] + res["fluid/viscous_force"])[0],
-            "peak_M_ib": peak_moment(kin, res, res["fluid/ib_force"])[0]})
+                kin, res, res["fluid/pressure_force"] + res["fluid/viscous_force"]),
+            "peak_M_ib": peak_moment(kin, res, res["fluid/ib_force"])})
 
 
 def run(preset: str = "quick") -> dict:
