@@ -59,9 +59,9 @@ class FlowRun:
         volume = float(np.trapezoid(kin.morphology.area(s_fine), s_fine))
         self.cloud = cloud
         self.body = self._make_body(cloud, volume)
-        from tifish.forces.segments import Segments
+        from tifish.run.loads import IBLoad
 
-        self._ib_segments = Segments(cloud.station, kin.s, "hat")
+        self.ib_load = IBLoad(cloud.station, kin.s, cfg.density)
         self.solver.forcings = [self._forcing(self.body)]
         self.stress = SkinStress(self._stress_source(), self.stress_kinematics(),
                                  offset=cfg.skin_offset * h,
@@ -133,10 +133,9 @@ class FlowRun:
         if span > 1e-12 * max(1.0, abs(target)):
             n = max(1, int(np.ceil(span / self.time_step() - 1e-9)))
             dt = span / n
-            self._impulse = None
             for _ in range(n):
                 self._step(dt)
-                self._add_impulse(dt)
+                self.ib_load.add_step(self.body, dt)
                 self.steps += 1
             self.solver.time = self.time = target
         self.body.history.clear()
@@ -162,44 +161,9 @@ class FlowRun:
             self.frames[key].append(np.asarray(sample[key], float))
         self.frames["ib_force"].append(np.asarray(self.body.force, float).copy())
         self.frames["ib_torque"].append(np.asarray(self.body.torque, float).copy())
-        self.frames["ib_load"].append(self._ib_station_load())
+        self.frames["ib_load"].append(self.ib_load.sample(self.body, t))
         self.frames["max_divergence"].append(float(self.solver.max_divergence()))
         self.frames["slip"].append(float(self.body.slip))
-
-    def _add_impulse(self, dt: float) -> None:
-        """Add the step's forcing impulse F dt (m/s per point) to the output interval's."""
-        step = np.asarray(self.body.Ftot.to_numpy(), float) * dt
-        self._impulse = step if self._impulse is None else self._impulse + step
-
-    def _ib_station_load(self) -> np.ndarray:
-        """(2,S,3) per length, world frame, binned onto the stations by each point's own: the
-        forcing's impulse on the body −ρ Σ ∫F dt ΔV over the output interval just ended
-        (N s/m) and the momentum ρ Σ U_b ΔV (kg/s) of the fluid the forcing holds to the body
-        now. Their changes over an interval, divided by it, are the immersed boundary's own
-        mean load on the body there (`tifish.flow.ib`): a second measure of f(s) beside the
-        skin stress, free of the stress surface's offset, and of the step-to-step jitter of
-        the forcing as points cross cells (a single step's force would carry it)."""
-        b, seg = self.body, self._ib_segments
-        dv = np.asarray(b.volume_np, float)[:, None]
-        impulse = getattr(self, "_impulse", None)
-        impulse = np.zeros(dv.shape[:1] + (3,)) if impulse is None else impulse
-        self._impulse = None
-        held = self.cfg.density * np.asarray(b.state(self.time)[1], float) * dv
-        return np.stack([seg.station_forces(-self.cfg.density * impulse * dv),
-                         seg.station_forces(held)]) / seg.weights[None, :, None]
-
-    def ib_loads(self, kin, time: np.ndarray) -> np.ndarray:
-        """The immersed boundary's load per length on the body (T,S,2) N/m, head frame, at the
-        sampled output times (T,) s: the mean load of each output interval
-        (`_ib_station_load`), averaged over the two intervals beside each time (second
-        order; the end times take their one interval)."""
-        load = np.asarray(self.frames["ib_load"], float)
-        if len(time) < 2:
-            return np.zeros((len(time), len(kin.s), 2))
-        span = np.diff(time)[:, None, None]
-        mean = (load[1:, 0] + np.diff(load[:, 1], axis=0)) / span      # (T-1,S,3)
-        world = np.concatenate([mean[:1], 0.5 * (mean[1:] + mean[:-1]), mean[-1:]])
-        return np.einsum("tsi,tij->tsj", world, kin.head_frame(time).rotation)[..., :2]
 
     # --- checkpoints ---------------------------------------------------------------------
     def capture(self) -> tuple[dict[str, np.ndarray], dict]:
@@ -284,46 +248,18 @@ class FlowRun:
 
     def body_loads(self, kin, time: np.ndarray) -> np.ndarray:
         """The fluid's force per length on the body (T,S,2) N/m, head frame, at the sampled
-        output times (T,) s: the sampled traction (and momentum flux), less the layer's
-        momentum rate when the preset asks for it (`tifish.forces.layer`)."""
-        force = np.asarray(self.frames["force"], float)
-        if self.cfg.layer_correction and len(time):
-            from tifish.forces.layer import layer_force
+        output times (T,) s (`tifish.run.loads.body_loads`)."""
+        from tifish.run.loads import body_loads
 
-            force = force + layer_force(time, np.asarray(self.frames["layer_momentum"]),
-                                        kin.head_frame(time).rotation)
-        return force
+        rotation = kin.head_frame(time).rotation if len(time) else np.zeros((0, 3, 3))
+        return body_loads(self.frames, time, rotation, self.cfg.layer_correction)
 
     def _fluid_datasets(self, n: int) -> dict[str, np.ndarray]:
         """The flow's own datasets of results.h5 for the first n frames."""
-        data = {}
-        data["fluid/pressure_force"] = np.asarray(self.frames["pressure_force"])
-        data["fluid/viscous_force"] = np.asarray(self.frames["viscous_force"])
-        total = np.asarray(self.frames["total_force"], float)
-        torque = np.asarray(self.frames["total_torque"], float)
-        if self.cfg.layer_correction and n:
-            from tifish.forces.layer import layer_total
+        from tifish.run.loads import load_datasets
 
-            time = self.output_times[:n]
-            momentum = np.asarray(self.frames["layer_momentum"], float)
-            kin = self.results_kinematics()
-            layer_f, layer_t = layer_total(
-                time, np.einsum("s,tsi->ti", self.stress.segments.weights, momentum),
-                np.asarray(self.frames["layer_angular_momentum"], float),
-                kin.com_velocity(time))
-            total, torque = total + layer_f, torque + layer_t
-        data["fluid/skin_total_force"] = total
-        data["fluid/skin_total_torque"] = torque
-        data["fluid/ib_total_force"] = np.asarray(self.frames["ib_force"])
-        data["fluid/ib_total_torque"] = np.asarray(self.frames["ib_torque"])
-        if n:
-            time = self.output_times[:n]
-            kin = self.results_kinematics()
-            data["fluid/layer_force"] = (self.body_loads(kin, time)
-                                         - np.asarray(self.frames["force"], float))
-            data["fluid/ib_force"] = self.ib_loads(kin, time)
-            data["fluid/flux_force"] = (np.asarray(self.frames["force"], float)
-                                        - data["fluid/pressure_force"] - data["fluid/viscous_force"])
+        data = load_datasets(self.frames, self.output_times[:n], self.results_kinematics(),
+                             self.stress.segments.weights, self.cfg.layer_correction)
         data["flow/max_divergence"] = np.asarray(self.frames["max_divergence"])
         data["flow/ib_slip"] = np.asarray(self.frames["slip"])
         data["grid/cells"] = np.full((n, 1), int(np.prod(self.domain.shape)))
