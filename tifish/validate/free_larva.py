@@ -127,7 +127,8 @@ def run(preset: str = "quick") -> dict:
         other = dict(res_again) | beam_under(kin, res_again, force)
         metrics[f"beam_residual_rms_{name}"] = reference_metrics(other)["residual_rms"]
         metrics[f"M_peak_{name}"] = reference_metrics(other)["M_peak"]
-        metrics[f"momentum_error_{name}"] = balance_errors(other, kin)["momentum_error"]
+        for key, value in balance_errors(other, kin).items():
+            metrics[f"{key}_{name}"] = value
     metrics["M_wave_speed_over_curvature_wave_speed"] = \
         ref_again["M_wave_speed_over_curvature_wave_speed"]
     sel = last_beat(res_again["time"])
