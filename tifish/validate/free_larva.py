@@ -12,20 +12,27 @@ prescribed.
    against dL/dt, same normalisation).
 2. The swum seq.h5 through the prescribed `simulate` on the same grid: ``m_rel_diff`` (peak |M|
    prescribed vs free, relative to free), ``beam_residual_rms`` of that run, the M/κ wave-speed
-   ratio, the beat-mean fluid and kinetic powers (``fluid_power``, ``kinetic_power``, W).
+   ratio, the beat-mean fluid and kinetic powers (``fluid_power``, ``kinetic_power``, W); the
+   residual, peak M and balance errors of the traction alone (``*_traction``) and of the
+   immersed boundary's load per station (``*_ib``) on the same run.
 
 Published speeds to compare with: about 8 ℓ/s for a 3 dpf cyclic swimmer (Müller & van Leeuwen
 2004, J Exp Biol 207), 7–21 ℓ/s in self-propelled CFD of 3 and 5 dpf larvae (Li et al. 2012,
 J Exp Biol 215). Must show: the free run stays finite to the end, m_rel_diff ≤ 0.02,
 beam_residual_rms ≤ 0.05.
 
-Measured (passes that hold the sampled momentum, `tifish.body.free`): quick speed 4.37 ℓ/s,
-m_rel_diff 0.017, beam_residual_rms 0.143, momentum_error 1.98 (117 s); full (28 cells/ℓ, 6
-beats, 903 s) speed 7.1 ℓ/s, yaw_amplitude 0.53 rad, lateral_recoil 0.010 ℓ, m_rel_diff 0.0033,
-beam_residual_rms 0.134, momentum_error 1.50, torque_error 1.34. The residual goes with
-momentum_error: the skin-stress force does not balance the swum body's m dV_c/dt, which the
-coupling's own force (Newton's) does by construction; so the stress sampling is the first
-suspect (not checked further).
+Measured (passes that hold the sampled momentum, `tifish.body.free`), before the load on the
+body lost the stress layer's inertia: quick speed 4.37 ℓ/s, m_rel_diff 0.017,
+beam_residual_rms 0.143, momentum_error 1.98, torque_error 5.6 (117 s); full (28 cells/ℓ, 6
+beats, 903 s) speed 7.1 ℓ/s, yaw_amplitude 0.53 rad, lateral_recoil 0.010 ℓ, m_rel_diff
+0.0033, beam_residual_rms 0.134, momentum_error 1.50, torque_error 1.34. With the body load
+(`tifish.forces.layer`, quick): m_rel_diff 0.012, beam_residual_rms 0.122 (the traction alone
+0.143, the immersed boundary's load per station 0.45), momentum_error 1.78 (traction 2.23, IB
+2.18), torque_error 13.2 (traction 5.5, IB 10.9). At 16 cells per length the stress surface
+lies 1.33 h = 0.32 mm out, thicker than the body; and since even the immersed boundary's own
+load, the force that moves the free body's fluid, misses m dV_c/dt by as much, the free
+coupling (which sets the body's velocity from the fluid it holds, not from that force) is
+the next suspect for the residual, not the stress sampling alone.
 """
 from __future__ import annotations
 
