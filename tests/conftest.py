@@ -1,3 +1,9 @@
+import os
+
+# The suite's grids are small: Taichi's IR optimisation passes cost more compile time than
+# they save run time there (tifish.run.runtime.compile_mode). Subprocesses inherit it.
+os.environ.setdefault("TIFISH_COMPILE", "fast")
+
 import numpy as np
 import pytest
 

@@ -81,3 +81,22 @@ def test_auto_never_picks_the_software_vulkan_device(demo_run):
     start = _before_progress(demo_run)[0]
     assert start.startswith("tifish: CPU x64, ") and "a software device" in start, start
     assert "on cpu (x64" in demo_run.stdout
+
+
+def test_compile_mode_sets_taichis_optimisation_passes(monkeypatch):
+    """TIFISH_COMPILE=fast (the suite's, tests/conftest.py) starts Taichi without its IR
+    optimisation passes, full with them; anything else is refused before Taichi starts."""
+    import taichi as ti
+
+    from tifish.run import runtime
+
+    monkeypatch.setenv("TIFISH_COMPILE", "typo")
+    with pytest.raises(ValueError, match="TIFISH_COMPILE"):
+        runtime.compile_mode()
+    try:
+        for mode, expect in (("full", True), ("fast", False)):
+            monkeypatch.setenv("TIFISH_COMPILE", mode)
+            runtime._start(ti, "x64", "f64", 1)
+            assert ti.lang.impl.current_cfg().advanced_optimization is expect
+    finally:
+        runtime._state.update(arch=None, want=None)   # the next tifish.init starts afresh

@@ -159,11 +159,26 @@ def init(arch: str = "auto", precision: str | None = None, quiet: bool = False,
     return dict(info)
 
 
+def compile_mode() -> str:
+    """``TIFISH_COMPILE``: "full" (default) or "fast".
+
+    fast turns Taichi's own IR optimisation passes off (``advanced_optimization``), which
+    halves a cold compile (tests/test_poisson.py and test_ib.py from an empty cache: 133 s →
+    63 s here) and costs the big grids run time (`tifish bench flow`, 128³: f32 62 → 94 ns,
+    f64 83 → 99 ns per cell and step); the small grids of the test suite run as fast either
+    way. `make test` uses it (tests/conftest.py); runs and benches keep full."""
+    mode = os.environ.get("TIFISH_COMPILE", "").strip() or "full"
+    if mode not in ("full", "fast"):
+        raise ValueError(f"TIFISH_COMPILE must be full or fast, not {mode!r}")
+    return mode
+
+
 def _start(ti, backend: str, prec: str, n_threads: int) -> str:
     """ti.init on one backend, its output to the debug log; returns the arch Taichi runs on."""
     with _into_debug_log(f"ti.init(arch={backend}, {prec})"):
         ti.init(arch=getattr(ti, backend), default_fp=getattr(ti, prec), default_ip=ti.i32,
-                offline_cache=True, log_level=ti.WARN, cpu_max_num_threads=n_threads)
+                offline_cache=True, log_level=ti.WARN, cpu_max_num_threads=n_threads,
+                advanced_optimization=compile_mode() == "full")
     return str(ti.lang.impl.current_cfg().arch).split(".")[-1]
 
 
