@@ -7,7 +7,7 @@ the body alone:
 
     F_body = ∮ σ·n dA  −  ∮ ρ u ((u − w)·n) dA  −  d/dt ∫_layer ρ u dV
 
-The flux term is `tifish.forces.traction.SurfaceTraction.flux`; this module gives the last one.
+The flux term is `tifish.forces.sampling.SurfaceTraction.flux`; this module gives the last one.
 It matters most where the body is flat: the fluid next to a plate of height H moving
 broadside goes with it, so the layer's mass per length, about 2ρdH, is 8d/(πH) of the plate's
 added mass ρπH²/4. With d a fixed number of cells (1.33 h, as the paper's 20 µm at 15.1 µm
@@ -41,7 +41,7 @@ class LayerMomentum:
                  density: float, dtype=None, resolution: float = 1.0):
         from tifish.forces.offset import OffsetSkin
         from tifish.forces.segments import Segments
-        from tifish.forces.traction import SurfaceTraction
+        from tifish.forces.sampling import SurfaceTraction
 
         self.offset = float(offset)
         self.density = float(density)
@@ -52,7 +52,7 @@ class LayerMomentum:
 
     def face_momentum(self, grids, t: float) -> tuple[np.ndarray, np.ndarray]:
         """(face centres (F,3) m, momentum (F,3) kg m/s of the layer under each face)."""
-        from tifish.forces.traction import assign_levels
+        from tifish.forces.sampling import assign_levels
 
         surface = self.skin.surface(t)
         self.sampler.load(surface, assign_levels(surface.centres, grids))
