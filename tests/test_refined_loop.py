@@ -131,3 +131,16 @@ def test_flow_every_writes_every_kth_frame_with_the_runs_hierarchy(tmp_path):
     skin = np.asarray(skin_mesh(kin, t0 + 0.001, n_around=24, n_along=60).vertices)
     inside = np.any(np.all(np.abs(skin[:, None, :] - centres[None]) <= half[None], axis=-1), axis=1)
     assert inside.all()
+
+
+def test_the_bodys_step_limit_is_on_the_finest_cells(monkeypatch):
+    """The body's own Courant limit of a refined run is cfl·h/v on the finest level's h, as
+    the uniform run's at that spacing (level 0's h, twice as large here, would let the tail
+    cross twice the cells per step). The flow's limit and the cap are lifted to see it."""
+    refined, uniform = _runs(max_dt=1.0)
+    h = refined.hier.finest.h
+    assert h == pytest.approx(uniform.domain.h) and refined.domain.h > 1.5 * h
+    expect = refined.cfg.cfl * h / refined.body_speed
+    for run in (refined, uniform):
+        monkeypatch.setattr(run.solver, "cfl_dt", lambda cfl: float("inf"))
+        assert run.time_step() == pytest.approx(expect, rel=1e-12)

@@ -114,12 +114,17 @@ class FlowRun:
     def finished(self) -> bool:
         return self.next_output >= len(self.output_times)
 
+    def finest_cell(self) -> float:
+        """Edge (m) of the cells the body moves through: the grid's (the finest level's on a
+        hierarchy, `tifish.run.refined_loop`)."""
+        return float(self.domain.h)
+
     def time_step(self) -> float:
         """Fixed step of the preset, or the CFL step of the flow and the body, ≤ max_dt."""
         cfg = self.cfg
         if cfg.dt is not None:
             return cfg.dt
-        h = self.domain.h
+        h = self.finest_cell()
         flow = self.solver.cfl_dt(cfg.cfl)
         body = cfg.cfl * h / max(self.body_speed, 1e-12)
         return min(cfg.max_dt, flow, body)

@@ -75,6 +75,10 @@ class RefinedFlowRun(FlowRun):
         self.hier, dom = motion_hierarchy(kin, self.cfg, self.t_start, self.t_end)
         return dom
 
+    def finest_cell(self) -> float:
+        # the body lives on the finest level: its CFL limit is on those cells, not level 0's
+        return float(self.hier.finest.h)
+
     def _make_solver(self, h: float):
         from tifish.amr.patch import FinestPatch
 
