@@ -83,8 +83,12 @@ def layer_force(time: np.ndarray, momentum: np.ndarray, rotation: np.ndarray) ->
     time (T,) s; momentum (T,S,3) kg/s per length (world frame); rotation (T,3,3) head → world
     (head components are Rᵀ F). Differentiated in the world frame, then rotated: the head
     frame turns, and its own derivative is not the force."""
-    dP = rate(time, momentum)
-    return -np.einsum("tsi,tij->tsj", dP, np.asarray(rotation, float))[..., :2]
+    return -to_head(rate(time, momentum), rotation)
+
+
+def to_head(world: np.ndarray, rotation: np.ndarray) -> np.ndarray:
+    """Head-frame x, y (T,S,2) of world vectors (T,S,3) under rotations (T,3,3) head→world."""
+    return np.einsum("tsi,tij->tsj", world, np.asarray(rotation, float))[..., :2]
 
 
 def layer_total(time: np.ndarray, momentum: np.ndarray, angular: np.ndarray,

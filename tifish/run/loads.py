@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from tifish.forces.layer import layer_force, layer_total
+from tifish.forces.layer import layer_force, layer_total, to_head
 
 
 class IBLoad:
@@ -50,11 +50,6 @@ class IBLoad:
                          seg.station_forces(held)]) / seg.weights[None, :, None]
 
 
-def _head(world: np.ndarray, rotation: np.ndarray) -> np.ndarray:
-    """Head-frame x, y (T,S,2) of world vectors (T,S,3) under rotations (T,3,3) head→world."""
-    return np.einsum("tsi,tij->tsj", world, rotation)[..., :2]
-
-
 def ib_loads(ib_frames: np.ndarray, time: np.ndarray, rotation: np.ndarray) -> np.ndarray:
     """The immersed boundary's load per length (T,S,2) N/m, head frame, at the output times
     (T,) s from `IBLoad.sample` frames (T,2,S,3): each interval's mean load (impulse plus the
@@ -66,7 +61,7 @@ def ib_loads(ib_frames: np.ndarray, time: np.ndarray, rotation: np.ndarray) -> n
     span = np.diff(time)[:, None, None]
     mean = (load[1:, 0] + np.diff(load[:, 1], axis=0)) / span
     world = np.concatenate([mean[:1], 0.5 * (mean[1:] + mean[:-1]), mean[-1:]])
-    return _head(world, rotation)
+    return to_head(world, rotation)
 
 
 def body_loads(frames: dict, time: np.ndarray, rotation: np.ndarray,
