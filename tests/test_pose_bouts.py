@@ -42,13 +42,22 @@ def test_beat_bandwidth_keeps_the_fastest_beat():
 
     t, a = _recording()
     h = beat_bandwidth(t, a)
-    # Set by the 40 Hz bout, the faster one: a 40 Hz wave smoothed with it keeps 99.7 %.
-    wave = np.sin(2 * np.pi * 40.0 * t)
-    out = smooth_in_time(t, wave[:, None], np.ones(len(t)), bandwidth=h)[:, 0]
-    assert abs(np.max(np.abs(out[200:-200])) - 0.997) < 0.002
+    # Set by the 40 Hz bout, the faster one: the smoother's gain 1 / (1 + λ (2 sin(ω/2))⁸) (ω
+    # rad per frame) keeps all but 1e-4 of a 40 Hz wave, halves one at 3.8 × 40 Hz and keeps
+    # 92 % of the third harmonic at this frame rate.
+    from tifish.pose.repair import whittaker_lambda
+
+    lam = whittaker_lambda(h * FPS)
+    assert abs(1.0 / (2 * np.pi * h) - 3.8 * 40.0) < 2.0
+    for f in (40.0, 3.8 * 40.0, 120.0):
+        wave = np.sin(2 * np.pi * f * t)
+        out = smooth_in_time(t, wave[:, None], np.ones(len(t)), bandwidth=h)[:, 0]
+        gain = 1.0 / (1.0 + lam * (2 * np.sin(np.pi * f / FPS)) ** 8)
+        assert abs(np.max(np.abs(out[200:-200])) / np.max(np.abs(wave[200:-200])) - gain) < 0.005, f
+    assert abs(1.0 / (1.0 + lam * (2 * np.sin(0.5 / (h * FPS))) ** 8) - 0.5) < 1e-12
     still = np.random.default_rng(1).normal(0, 0.005, 600)
     assert beat_bandwidth(np.arange(600) / FPS, still) is None
     # Swimming throughout (no rest to stand out from): the whole stretch's beat.
     t = np.arange(300) / FPS
     h = beat_bandwidth(t, 0.5 * np.sin(2 * np.pi * 25.0 * t))
-    assert abs(1.0 / (1.0 + (2 * np.pi * 25.0 * h) ** 4) - 0.997) < 1e-4
+    assert abs(1.0 / (2 * np.pi * 3.8 * h) - 25.0) < 0.2  # the beat found

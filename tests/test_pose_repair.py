@@ -74,20 +74,66 @@ def test_cross_validation_smooths_as_well_as_the_best_bandwidth():
     data = truth + rng.normal(0.0, noise, t.shape)
     out = smooth_in_time(t, data[:, None], np.ones(len(t)))[:, 0]
     err = np.sqrt(np.mean((out - truth) ** 2))
-    # Against the best fixed bandwidth, found knowing the truth (which the import does not).
-    best = min(np.sqrt(np.mean((smooth_in_time(t, data[:, None], np.ones(len(t)), bandwidth=h)[:, 0]
-                                - truth) ** 2)) for h in np.linspace(0.5, 6.0, 23) / 648.0)
+    # Against the best fixed λ of the same cubic spline, found knowing the truth (which the
+    # import does not).
+    from scipy.interpolate import make_smoothing_spline
+
+    frames = np.arange(400.0)
+    best = min(np.sqrt(np.mean((make_smoothing_spline(frames, data, lam=h ** 4)(frames) - truth) ** 2))
+               for h in np.linspace(0.5, 6.0, 23))
     assert err < 0.5 * noise and err < 1.1 * best
+    # and the order-4 smoother at its best bandwidth does at least as well as either
+    ours = min(np.sqrt(np.mean((smooth_in_time(t, data[:, None], np.ones(len(t)), bandwidth=h)[:, 0]
+                                - truth) ** 2)) for h in np.linspace(0.5, 6.0, 23) / 648.0)
+    assert ours <= best
 
 
-def test_given_bandwidth_damps_a_wave_as_the_spline_filter_does():
-    # On uniform frames the smoothing spline is the filter 1 / (1 + λ ω⁴), λ = (h/Δt)⁴ and ω
-    # in rad per frame: a wave of 20 frames under h = 3 frames keeps 1 / (1 + (3 · 2π/20)⁴).
+def test_given_bandwidth_damps_a_wave_as_the_whittaker_filter_does():
+    # On uniform frames the order-4 Whittaker smoother is the filter 1 / (1 + λ (2 sin(ω/2))⁸),
+    # ω in rad per frame: a wave of 20 frames under h = 3 frames keeps that with λ =
+    # whittaker_lambda(3), and half of a wave of angular frequency 1/h (the bandwidth's meaning).
+    from tifish.pose.repair import whittaker_lambda
+
     t = np.arange(400) / 1000.0
-    wave = np.sin(2 * np.pi * 50.0 * t)
-    out = smooth_in_time(t, wave[:, None], np.ones(len(t)), bandwidth=3e-3)[:, 0]
-    gain = np.max(np.abs(out[100:300])) / np.max(np.abs(wave[100:300]))
-    assert abs(gain - 1.0 / (1.0 + (3.0 * 2 * np.pi / 20.0) ** 4)) < 0.01
+    for omega in (2 * np.pi / 20.0, 1.0 / 3.0):
+        wave = np.sin(omega * np.arange(400))
+        out = smooth_in_time(t, wave[:, None], np.ones(len(t)), bandwidth=3e-3)[:, 0]
+        gain = np.max(np.abs(out[100:300])) / np.max(np.abs(wave[100:300]))
+        assert abs(gain - 1.0 / (1.0 + whittaker_lambda(3.0) * (2 * np.sin(omega / 2)) ** 8)) < 0.01
+    assert abs(1.0 / (1.0 + whittaker_lambda(3.0) * (2 * np.sin(1 / 6.0)) ** 8) - 0.5) < 1e-12
+
+
+def test_whittaker_is_the_penalised_least_squares_solution():
+    # The banded solve against the dense normal equations (W + λ DᵀD) z = W y, with lost frames.
+    from tifish.pose.repair import whittaker
+
+    rng = np.random.default_rng(3)
+    y, w = rng.standard_normal(40), rng.random(40)
+    w[10:16] = 0.0
+    for order in (2, 3, 4):
+        D = np.diff(np.eye(40), order, axis=0)
+        dense = np.linalg.solve(np.diag(w) + 2.5 * D.T @ D, w * y)
+        np.testing.assert_allclose(whittaker(y, w, 2.5, order), dense, atol=1e-10)
+
+
+def test_accelerations_at_a_segment_end_follow_the_data():
+    # A beat cut mid-stroke: the cubic spline's natural end condition pulls the second
+    # derivative to zero in the last frames; the order-4 smoother keeps it (exact: −ω² sin).
+    from scipy.interpolate import make_interp_spline, make_smoothing_spline
+
+    fps, f, h = 2000.0, 50.0, 0.7e-3
+    frames = np.arange(121.0)
+    wave = np.sin(2 * np.pi * f * frames / fps + 0.3) + 0.3 * np.sin(4 * np.pi * f * frames / fps + 1.0)
+    w = 2 * np.pi * f / fps
+    exact = -w ** 2 * np.sin(w * frames + 0.3) - 0.3 * (2 * w) ** 2 * np.sin(2 * w * frames + 1.0)
+
+    def end_error(z):
+        acc = make_interp_spline(frames, z, k=5).derivative(2)(frames)
+        return np.max(np.abs(acc - exact)[-4:]) / np.max(np.abs(exact))
+
+    ours = smooth_in_time(frames / fps, wave[:, None], np.ones(121), bandwidth=h)[:, 0]
+    cubic = make_smoothing_spline(frames, wave, lam=(h * fps) ** 4)(frames)
+    assert end_error(ours) < 0.1 < 0.5 < end_error(cubic)
 
 
 def test_per_column_mask_bridges_only_that_column():

@@ -95,21 +95,26 @@ def find_bouts(time: np.ndarray, tail_angle: np.ndarray, threshold: float | None
     return bouts
 
 
-def beat_bandwidth(time: np.ndarray, tail_angle: np.ndarray, keep: float = 0.997,
+def beat_bandwidth(time: np.ndarray, tail_angle: np.ndarray, cutoff: float = 3.8,
                    floor: float = 10.0) -> float | None:
-    """Temporal smoothing bandwidth h (s) for `repair.smooth_in_time` that keeps ``keep`` of
-    the amplitude of the fastest tail beat among the stretch's bouts (the whole stretch's beat
-    when it swims throughout, its median tail activity above ``floor`` rad/s, so that no rest
-    stands out as bouts): 1 / (1 + (2π f h)⁴) = keep. None without a beat (a still stretch,
-    whose zero crossings are noise).
+    """Temporal smoothing bandwidth h (s) for `repair.smooth_in_time`: the smoothing halves a
+    wave ``cutoff`` times the frequency f of the fastest tail beat among the stretch's bouts
+    (the whole stretch's beat when it swims throughout, its median tail activity above
+    ``floor`` rad/s, so that no rest stands out as bouts): h = 1 / (2π cutoff f). None without
+    a beat (a still stretch, whose zero crossings are noise).
 
     Why not cross-validation alone: it picks the smoothing that best predicts the values, and
     on tracked data (648 frames/s, a 28 Hz beat) that leaves a frame-to-frame jitter of a few
     per cent, which the beam's accelerations amplify by (π fps / 2π f)² ≈ 130 into stripes of
     M in time. A swimming larva's midline moves at the beat and its first harmonics; what
-    changes faster is the tracker's noise, so the cut-off is put just above the beat. ``keep``
-    was set on validation import-synthetic (steady swimmer, DeepLabCut, m_rel_diff: 0.99 gives
-    0.114, 0.995 0.097, 0.997 0.091; cross-validation alone 0.134).
+    changes faster is the tracker's noise, so the cut-off is put between the beat's third
+    and fourth harmonics. ``cutoff`` 3.8 passes about as much white noise as the cubic
+    smoothing spline of the first version did at its 99.7 %-of-the-beat rule, a cut-off of
+    4.27 f (∫ gain² dω = 0.90 × 3.8 f against 0.83 × 4.27 f: 4 % less), and keeps more of the
+    beat and its harmonics. On validation import-synthetic (the
+    steady swimmer through DeepLabCut; the angle table's fast start) it gives m_rel_diff 0.084
+    and curvature_rms_rel 0.103 (4.27: 0.063 and 0.109; 3.16: 0.136 and 0.098, the smoothing
+    taking the harmonics that the beam's accelerations need).
     """
     bouts = find_bouts(time, tail_angle)
     rates = [b.frequency for b in bouts]
@@ -119,4 +124,4 @@ def beat_bandwidth(time: np.ndarray, tail_angle: np.ndarray, keep: float = 0.997
     if not rates:
         return None
     f = max(rates)
-    return float((1.0 / keep - 1.0) ** 0.25 / (2.0 * np.pi * f))
+    return float(1.0 / (2.0 * np.pi * cutoff * f))

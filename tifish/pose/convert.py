@@ -13,9 +13,10 @@
    distance of the points to the curve above ``max_rms`` × ℓ) or jump (`repair.jumps`) are
    unusable; `repair.segments` bridges gaps of up to ``max_gap`` s and splits at longer ones;
 6. per segment the fit parameters (ψ, c, snout) are bridged and smoothed in time
-   (`repair.smooth_in_time`: smoothing splines whose bandwidth keeps 99.7 % of the fastest tail
-   beat found in the data, `bouts.beat_bandwidth`, unless ``smooth`` gives one in s;
-   generalised cross-validation where there is no beat). Tail-angle tables (chains of
+   (`repair.smooth_in_time`: an order-4 Whittaker smoother that halves a wave 3.8 times the
+   fastest tail beat found in the data, `bouts.beat_bandwidth`, unless ``smooth`` gives a
+   bandwidth in s; a cubic smoothing spline by generalised cross-validation where there is
+   no beat). Tail-angle tables (chains of
    angles) are fitted twice: the first fit finds the outlying angles, then the angles are
    smoothed in time (`repair.smooth_chords`) and fitted again with a light spatial penalty;
 7. with ``bouts``, each segment is split into swim bouts (`bouts.find_bouts`);

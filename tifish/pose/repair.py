@@ -15,6 +15,8 @@
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
@@ -106,17 +108,22 @@ def segments(usable: np.ndarray, max_gap: int) -> list[tuple[int, int]]:
     return [(int(a), int(b)) for a, b in zip(starts, stops)]
 
 
-def _bridge(col: np.ndarray, keep: np.ndarray, lags: int = 2, tries: int = 12) -> None:
+def _bridge(col: np.ndarray, keep: np.ndarray, refit=None, lags: int = 2,
+            tries: int = 12) -> None:
     """Fill the interior gaps of ``col`` (N,) in place where not ``keep`` (see `smooth_in_time`).
 
-    Two ways across a gap, and the data choose: a cubic spline through the frames on either
-    side (what a smoothing spline does), or linear prediction, forward from the frames before
-    the gap and backward from those after it, cross-faded linearly (the gap interpolation of
-    Janssen et al. 1986, for oscillations such as a tail beat, across which a cubic flattens the
-    beat). The prediction coefficients (``lags`` of them; two describe one damped oscillation
-    exactly) are fitted by least squares to the already smoothed runs of kept frames, where noise
-    no longer biases them. Each gap takes the way that better predicts the ``tries`` windows of
-    its length cut from the kept frames nearest to it (none to test: the spline's values stay).
+    Ways across a gap, and the data choose: a cubic spline through the frames on either side
+    (what a cubic smoothing spline does), linear prediction, forward from the frames before the
+    gap and backward from those after it, cross-faded linearly (the gap interpolation of Janssen
+    et al. 1986, for oscillations such as a tail beat, across which a cubic flattens the beat),
+    and, given ``refit(drop) -> (values, first frame)``, the smoother's own fill (the order-4
+    Whittaker smoother carries the derivatives up to the third across: close on clean data,
+    loose where noise sets them; the fast start's angle table bridged by it missed its gap by
+    0.27 against the spline's 0.17). The prediction coefficients (``lags`` of them; two
+    describe one damped oscillation exactly) are fitted by least squares to the already
+    smoothed runs of kept frames, where noise no longer biases them. Each gap takes the way
+    that best predicts the ``tries`` windows of its length cut from the kept frames nearest to
+    it (none to test: the spline's values stay).
     """
     runs = [(a, b) for a, b in segments(keep, 0) if b - a > lags]
     if not runs:
@@ -130,17 +137,22 @@ def _bridge(col: np.ndarray, keep: np.ndarray, lags: int = 2, tries: int = 12) -
     for a, b in segments(~keep, 0):
         g = b - a
         side = max(lags, g)
-        if a < side or b + side > n or not (keep[a - side:a].all() and keep[b:b + side].all()):
+        if a < side or b + side > n or not (_firm(keep[a - side:a]) and _firm(keep[b:b + side])):
             continue
-        tests = [c for c in range(side, n - g - side + 1, g) if keep[c - side:c + g + side].all()]
+        tests = [c for c in range(side, n - g - side + 1, g)
+                 if keep[c:c + g].all() and _firm(keep[c - side:c]) and _firm(keep[c + g:c + g + side])]
         tests = sorted(tests, key=lambda c: abs(c - a))[:tries]  # the nearest: the beat there
         if not tests:
             continue
-        miss = np.zeros(2)
+        ways = [lambda c, e: _across_spline(col, c, e, side),
+                lambda c, e: _across_ar(col, c, e, ahead, back)]
+        if refit is not None:
+            ways.append(lambda c, e: _across_refit(refit, c, e))
+        miss = np.zeros(len(ways))
         for c in tests:
-            for m, guess in enumerate((_across_spline(col, c, c + g, side), _across_ar(col, c, c + g, ahead, back))):
-                miss[m] += np.sum((guess - col[c:c + g]) ** 2)
-        col[a:b] = _across_spline(col, a, b, side) if miss[0] <= miss[1] else _across_ar(col, a, b, ahead, back)
+            for m, way in enumerate(ways):
+                miss[m] += np.sum((way(c, c + g) - col[c:c + g]) ** 2)
+        col[a:b] = ways[int(np.argmin(miss))](a, b)
 
 
 def _across_spline(col: np.ndarray, a: int, b: int, side: int) -> np.ndarray:
@@ -149,6 +161,18 @@ def _across_spline(col: np.ndarray, a: int, b: int, side: int) -> np.ndarray:
 
     x = np.concatenate([np.arange(a - side, a), np.arange(b, b + side)])
     return CubicSpline(x, col[x], bc_type="natural")(np.arange(a, b))
+
+
+def _firm(keep: np.ndarray) -> bool:
+    """Enough trusted frames beside a gap to carry a prediction across it (three in four; a
+    lost frame among them holds the smoothed value)."""
+    return bool(keep.size) and keep.mean() >= 0.75
+
+
+def _across_refit(refit, a: int, b: int) -> np.ndarray:
+    """Values on [a, b) of the smoother refitted without those frames."""
+    z, lo = refit(slice(a, b))
+    return z[a - lo:b - lo]
 
 
 def _across_ar(col: np.ndarray, a: int, b: int, ahead: np.ndarray, back: np.ndarray) -> np.ndarray:
@@ -163,19 +187,62 @@ def _across_ar(col: np.ndarray, a: int, b: int, ahead: np.ndarray, back: np.ndar
     return (1.0 - w) * np.array(fwd[lags:]) + w * np.array(bwd[lags:])[::-1]
 
 
+#: order of the difference penalty of `whittaker` (the smoothing with a bandwidth)
+ORDER = 4
+
+
+def whittaker(y: np.ndarray, w: np.ndarray, lam: float, order: int = ORDER) -> np.ndarray:
+    """The Whittaker smoother (Whittaker 1923; Eilers 2003, Anal. Chem. 75) of y (N,) on
+    uniform frames with weights w (N,) (0: no data): z minimising Σ w (y − z)² + λ Σ (Δᵈ z)²,
+    d = ``order``. On full weights it is the filter 1 / (1 + λ (2 sin(ω/2))^2d), ω in rad per
+    frame. Why order 4 and not a cubic smoothing spline (order 2): the penalty's end condition
+    leaves the d-th and higher differences free of data at a record's ends; with d = 2 the
+    second derivative (the acceleration that the beam's inertia needs) is pulled to zero in the
+    last frames of every bout; with d = 4 only the fourth is, and the end acceleration follows
+    the data (a 50 Hz sine at 2000 frames/s smoothed at the bandwidth below: end acceleration
+    error 66 % with d = 2, 59 % with d = 3, 6 % with d = 4). The higher order also cuts
+    sharper: at the same h a beat's harmonics keep more and the noise above keeps less."""
+    from scipy.linalg import solveh_banded
+
+    n = len(y)
+    if n <= order or np.count_nonzero(w) <= order:
+        return np.asarray(y, float).copy()
+    # the banded upper form of W + λ DᵀD: DᵀD's diagonals from one row of D's coefficients
+    c = np.array([(-1) ** (order - k) * math.comb(order, k) for k in range(order + 1)], float)
+    ab = np.zeros((order + 1, n))
+    rows = n - order
+    for k in range(order + 1):              # diagonal offset k of DᵀD
+        band = np.zeros(n - k)
+        for i in range(order + 1 - k):
+            # row r of D touches columns r..r+order: (r+i, r+i+k) gets c_i c_{i+k}
+            band[i:i + rows] += c[i] * c[i + k]
+        ab[order - k, k:] = lam * band
+    ab[order] += w
+    return solveh_banded(ab, np.asarray(w, float) * y)
+
+
+def whittaker_lambda(h: float, order: int = ORDER) -> float:
+    """λ of `whittaker` for a bandwidth of h frames: the filter passes half the amplitude at
+    ω = 1/h rad per frame, as the continuous 1 / (1 + (ωh)^2d) does (near the Nyquist frequency
+    the differences' (2 sin(ω/2))^2d falls below ω^2d: λ = h^2d would smooth less there)."""
+    return float((2.0 * math.sin(min(0.5 / h, 0.5 * math.pi))) ** (-2 * order))
+
+
 def smooth_in_time(time: np.ndarray, values: np.ndarray, weight: np.ndarray,
                    bandwidth: float | str | None = "gcv") -> np.ndarray:
-    """values (N,P) over one segment smoothed in time, each column by a cubic smoothing spline.
+    """values (N,P) over one segment smoothed in time, column by column.
 
     time: (N,) s. weight: (N,) or (N,P), the inverse relative variance of each frame's value (0
-    where the frame is not to be trusted). Each column minimises Σ w_n (v_n − f(t_n))² +
-    λ ∫ f''² dt (t in frames); on uniform frames that is the filter 1 / (1 + λ ω⁴), ω in rad
-    per frame. ``bandwidth`` h (s) sets λ = (h/Δt)⁴, so a wave of angular frequency ω keeps
-    1 / (1 + (ω h)⁴) of its amplitude; "gcv" (or None) lets generalised cross-validation
-    choose λ for each column (Craven & Wahba 1979: the λ that best predicts each left-out
-    frame from the others). Untrusted frames inside the segment are bridged by the spline,
-    then each interior gap by the better of two predictions (`_bridge`); before the first and
-    after the last trusted frame the value is held.
+    where the frame is not to be trusted). ``bandwidth`` h (s): the Whittaker smoother of order
+    4 (`whittaker`; frames on a uniform clock), which keeps 1 / (1 + (ω h)⁸) of a wave of
+    angular frequency ω and leaves the accelerations at a segment's ends to the data. "gcv"
+    (or None): a cubic smoothing spline, Σ w_n (v_n − f(t_n))² + λ ∫ f''² dt (t in frames),
+    whose λ generalised cross-validation chooses for each column (Craven & Wahba 1979: the λ
+    that best predicts each left-out frame from the others); it is also the smoothing with a
+    bandwidth where the frames are not uniform (λ = (h/Δt)⁴). Untrusted frames inside the
+    segment are bridged as the cubic spline bridges them, then each interior gap by the best
+    of three predictions (`_bridge`); before the first and after the last trusted frame the
+    value is held.
     """
     from scipy.interpolate import make_smoothing_spline
 
@@ -183,20 +250,38 @@ def smooth_in_time(time: np.ndarray, values: np.ndarray, weight: np.ndarray,
     w = np.broadcast_to(np.asarray(weight, float).reshape(len(out), -1), out.shape)
     dt = float(np.median(np.diff(time))) if len(time) > 1 else 1.0
     t = (np.asarray(time, float) - time[0]) / dt  # in frames: GCV's search is then well scaled
+    gcv = bandwidth in (None, "gcv")
+    h = None if gcv else float(bandwidth) / dt
     for j in range(out.shape[1]):
         keep = (w[:, j] > 0) & np.isfinite(out[:, j])
         if keep.sum() < 5:
             continue  # too few frames to smooth: leave the fits as they are
         x, y, wk = t[keep], out[keep, j], w[keep, j]
-        lam = None if bandwidth in (None, "gcv") else (float(bandwidth) / dt) ** 4
-        spline = make_smoothing_spline(x, y, w=wk, lam=lam)
         inside = (t >= x[0]) & (t <= x[-1])
         col = out[:, j]
+        y_grid = np.where(keep, col, 0.0)          # the data, before the spline overwrites them
+        spline = make_smoothing_spline(x, y, w=wk, lam=None if gcv else h ** 4)
         col[inside] = spline(t[inside])
+        refit = None
+        frames = np.rint(t)
+        if not gcv and np.max(np.abs(frames - t)) <= 1e-6:
+            w_grid = np.where(keep, w[:, j], 0.0)
+
+            def refit(drop, y_grid=y_grid, w_grid=w_grid, lo=int(np.argmax(keep)),
+                      hi=len(t) - int(np.argmax(keep[::-1]))):
+                """The order-4 smoother's values on frames [lo, hi), frames ``drop`` unused."""
+                wd = w_grid.copy()
+                if drop is not None:
+                    wd[drop] = 0.0
+                return whittaker(y_grid[lo:hi], wd[lo:hi], whittaker_lambda(h)), lo
+
+            z, lo = refit(None)
+            trusted = keep[lo:lo + len(z)]
+            col[lo:lo + len(z)][trusted] = z[trusted]   # lost frames keep the spline's bridge
         col[t < x[0]] = col[keep][0]
         col[t > x[-1]] = col[keep][-1]
         if (~keep).any():
-            _bridge(col, keep)
+            _bridge(col, keep, refit)
     return out
 
 
