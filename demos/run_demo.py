@@ -1,6 +1,8 @@
 """`make demo`: the main job on the bundled demo sequence.
 
-1. the bundled sequence demos/steady_3dpf.h5 (regenerated with `tifish synth steady` if absent),
+1. the bundled sequence demos/steady_3dpf_free.h5: the steady swimmer's curvature wave swum
+   freely, the fluid's forces moving the body (`tifish synth steady --free`, regenerated if
+   absent; demos/steady_3dpf.h5 is the same wave on a prescribed straight path),
 2. `tifish info` on it,
 3. a picture of the centreline over one tail beat (OUT/centreline.png),
 4. `tifish simulate --preset ci` (flow, skin stress, beam, power) into OUT/results.h5 and
@@ -53,9 +55,9 @@ def centreline_picture(seq_path: Path, out_png: Path) -> None:
 def main(out: str = "demos/out") -> None:
     out_dir = Path(out)
     out_dir.mkdir(parents=True, exist_ok=True)
-    seq = HERE / "steady_3dpf.h5"
+    seq = HERE / "steady_3dpf_free.h5"
     if not seq.exists():
-        tifish("synth", "steady", "--age", "3", "--cycles", "3", "-o", str(seq))
+        tifish("synth", "steady", "--free", "--age", "3", "--cycles", "3", "-o", str(seq))
     tifish("info", str(seq))
     centreline_picture(seq, out_dir / "centreline.png")
     from tifish.cli import main as cli_main  # noqa: F401 - the commands below exist once built

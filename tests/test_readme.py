@@ -21,7 +21,7 @@ def test_python_api_snippets_run(tmp_path):
     blocks = _snippets()
     assert len(blocks) == 4
     (tmp_path / "demos").mkdir()
-    shutil.copy(ROOT / "demos" / "steady_3dpf.h5", tmp_path / "demos")
+    shutil.copy(ROOT / "demos" / "steady_3dpf_free.h5", tmp_path / "demos")
     here = os.getcwd()
     os.chdir(tmp_path)
     scope: dict = {}
