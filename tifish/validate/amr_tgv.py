@@ -17,9 +17,34 @@ coarse-fine cells, whose projection costs more than all the time stepping.)
 
 Metrics: ``order`` (L2 velocity error over the composite grid, level 0 and level 1 refined
 together, the two finest runs), ``err_ratio`` (composite error over the error of the level-0 grid
-alone, same dt and T; refinement must not make it worse; ``err_uniform_solver``: the uniform
-`FlowSolver` on that grid, point-value error, as a cross-check), ``max_div``
-(max |∇·u| h / U over the composite grid after the last projection), the errors, iterations.
+alone, same dt and T; ``err_uniform_solver``: the uniform `FlowSolver` on that grid,
+point-value error, as a cross-check), ``max_div`` (max |∇·u| h / U over the composite grid
+after the last projection), the errors, iterations.
+
+What ``err_ratio`` measures, and a second measure beside it. On level 0 alone the vortex is
+a special case: a single Taylor-Green mode's nonlinear term is a
+gradient, and so, to high order, is its discrete MAC form, so the uniform grid's truncation
+error goes into the pressure and its velocity error converges faster than second order
+(``uniform_order``, n0 16 → 32 at T = 0.1: 3.1). The composite grid mixes two discretisations
+of that gradient and keeps an ordinary O(h0²) error beside the coarse-fine boundary, so the
+ratio grows about as h0⁻¹ (2.75, 4.95, 11.7 at n0 = 16, 32, 64).
+``err_ratio_two_mode`` asks the question on a flow with less of that cancellation, two modes
+ψ = sin x sin y + 0.6 sin(2x + 0.4) sin(y + 1.1) (u = ∂ψ/∂y, v = −∂ψ/∂x, face means exact
+from ψ), which has no closed-form solution: the composite and the level-0 errors against a
+uniform reference run at the finest spacing everywhere, same dt, restricted to each face by
+area means (checked on the vortex itself, where it reproduces the exact errors to 0.1 %).
+There the uniform error is of second order (order 2.2) and refinement may be judged:
+measured 0.957 (n0 16, T 0.1: quick), 1.029 (n0 32, T 0.1), 0.947 and 0.960 (n0 16 and 32,
+T 1: full). Where it is not below 1: the coarse faces within two coarse cells of the fine
+level carry 1.6 × the uniform grid's error there (n0 32, T 0.1), which the tangential
+refluxing adds (the coarse CV beside the boundary takes the fine fluxes, an O(h0) truncation
+error on those CVs, the price of conserving momentum across levels; without it the band is at
+the uniform grid's error and the ratio 0.95); the refined patch's own error is 0.6 × the
+uniform's there, not 1/16, because the pressure carries the coarse error into it.
+A vortex carried by a uniform stream (0.5, 0.25) U across the coarse-fine boundary stays a
+single mode (level-0 order 2.4): ratio 1.78 and 2.20 at n0 16 and 32 (T 0.1), 1.58 and 1.76
+without the tangential refluxing; so flow through the boundary costs more than the two-mode
+flow shows, and ``passed`` keeps the issue's target on the vortex's ``err_ratio``.
 """
 from __future__ import annotations
 
@@ -29,8 +54,9 @@ import numpy as np
 
 from tifish.validate.tgv import DENSITY, NU, SPEED, WAVENUMBER
 
-PRESETS = {"quick": {"n0": (16, 32), "time": 0.1},
-           "full": {"n0": (16, 32, 64), "time": 1.0}}
+PRESETS = {"quick": {"n0": (16, 32), "time": 0.1, "two_mode_n0": 16},
+           "full": {"n0": (16, 32, 64), "time": 1.0, "two_mode_n0": 32}}
+TWO_MODE = (0.6, 0.4, 1.1)    # ψ = sin x sin y + B sin(2x + φ) sin(y + χ): (B, φ, χ)
 BOX = ((0.125, 0.25, 0.0), (0.5, 0.625, 1.0))      # fractions of the box
 COURANT = 0.25
 
@@ -52,27 +78,105 @@ def exact(t: float, nu: float = NU):
     return fn
 
 
+def two_mode(X: np.ndarray, c: int, h: float) -> np.ndarray:
+    """Face means (m/s) of the two-mode flow of ``err_ratio_two_mode`` at t = 0 (``fn`` of
+    `AMRFlow.set_velocity`): differences of the stream function across each face."""
+    B, phi, chi = TWO_MODE
+
+    def psi(x, y):
+        return np.sin(x) * np.sin(y) + B * np.sin(2 * x + phi) * np.sin(y + chi)
+
+    x, y = X[:, 0], X[:, 1]
+    if c == 0:
+        return SPEED * (psi(x, y + h / 2) - psi(x, y - h / 2)) / h
+    if c == 1:
+        return -SPEED * (psi(x + h / 2, y) - psi(x - h / 2, y)) / h
+    return np.zeros(len(X))
+
+
+def reference_faces(flow):
+    """``fn(points (m, 3), c, h)`` of a one-level, periodic `AMRFlow`: the area mean of its
+    faces over the face of edge h centred at each point (a multiple of its spacing)."""
+    lay = flow.hier.levels[0]
+    g = lay.h
+    planes = []
+    for c in range(3):
+        flat, pos = flow.own_faces(0, c)
+        idx = np.rint(pos / g - 0.5).astype(np.int64)
+        idx[:, c] = np.rint(pos[:, c] / g).astype(np.int64)
+        arr = np.zeros(idx.max(axis=0) + 1)
+        arr[tuple(idx.T)] = flow.levels[0].u[c].to_numpy().astype(np.float64)[flat]
+        planes.append(arr)
+
+    def fn(X, c, h):
+        m = int(round(h / g))
+        arr = planes[c]
+        base = np.rint((X - h / 2) / g).astype(np.int64)
+        base[:, c] = np.rint(X[:, c] / g).astype(np.int64)
+        a1, a2 = [a for a in range(3) if a != c]
+        out = np.zeros(len(X))
+        for d1 in range(m):
+            for d2 in range(m):
+                I = base.copy()
+                I[:, a1] += d1
+                I[:, a2] += d2
+                out += arr[tuple((I % np.asarray(arr.shape)).T)]
+        return out / m ** 2
+    return fn
+
+
+def _flow(n0: int, refined: bool, fine_everywhere: bool = False, ratio: int = 4):
+    """The vortex box's AMRFlow: n0 level-0 cells per 2π, level 1 over ``BOX`` when refined;
+    ``fine_everywhere``: one level at the refined spacing over the whole box."""
+    from tifish.amr.flow import AMRFlow
+    from tifish.amr.hierarchy import Hierarchy
+    from tifish.flow.grid import real_type
+    import taichi as ti
+
+    L = 2.0 * math.pi / WAVENUMBER
+    m = ratio if fine_everywhere else 1
+    cells0 = (n0 * m, n0 * m, n0 * m // 4)
+    size = np.array([L, L, L / 4])
+    lo, hi = (np.asarray(b) * size for b in BOX)
+    hier = Hierarchy.from_boxes(cells0, L / (n0 * m), [(lo, hi)] if refined else [],
+                                refine_ratio=ratio)
+    dtype = real_type()
+    tol = 1e-5 if dtype == ti.f32 else 1e-10       # relative residual: f32 reaches ~1e-6
+    return AMRFlow(hier, dtype, DENSITY, NU * DENSITY, tolerance=tol)
+
+
+def two_mode_ratio(n0: int, t_end: float, ratio: int = 4) -> dict:
+    """``err_ratio_two_mode`` (module docstring): the two-mode flow on the composite grid and
+    on level 0 alone against the uniform run at the finest spacing, same dt, to ``t_end``."""
+    from tifish.flow.cfl import stable_dt
+
+    L = 2.0 * math.pi / WAVENUMBER
+    dt = stable_dt(2.0 * SPEED, L / (n0 * ratio), NU, COURANT)
+    steps = int(math.ceil(t_end / dt - 1e-9))
+    dt = t_end / steps
+    flows = {"reference": _flow(n0, False, fine_everywhere=True, ratio=ratio),
+             "refined": _flow(n0, True, ratio=ratio), "uniform": _flow(n0, False, ratio=ratio)}
+    for flow in flows.values():
+        flow.set_velocity(two_mode)
+        flow.project(None)
+        for _ in range(steps):
+            flow.step(dt)
+    truth = reference_faces(flows["reference"])
+    err = {k: flows[k].velocity_error(truth) for k in ("refined", "uniform")}
+    e_ref, e_uni = (err[k][0] / err[k][1] for k in ("refined", "uniform"))
+    return {"err_ratio_two_mode": e_ref / e_uni, "err_two_mode": e_ref,
+            "err_two_mode_uniform": e_uni, "two_mode_n0": n0, "two_mode_steps": steps}
+
+
 def simulate(n0: int, t_end: float, ratio: int = 4, refined: bool = True,
              dt: float | None = None) -> dict:
     """Run the vortex on the hierarchy with n0 level-0 cells per 2π (``refined`` False:
     level 0 alone, the uniform grid) to ``t_end``; error and counts. dt: default from the
     finest cells."""
-    from tifish.amr.flow import AMRFlow
-    from tifish.amr.hierarchy import Hierarchy
     from tifish.flow.cfl import stable_dt
-    from tifish.flow.grid import real_type
 
-    L = 2.0 * math.pi / WAVENUMBER
-    cells0 = (n0, n0, n0 // 4)
-    size = np.array([L, L, L / 4])
-    lo, hi = (np.asarray(b) * size for b in BOX)
-    boxes = [(lo, hi)] if refined else []
-    hier = Hierarchy.from_boxes(cells0, L / n0, boxes, refine_ratio=ratio)
-    dtype = real_type()
-    import taichi as ti
-
-    tol = 1e-5 if dtype == ti.f32 else 1e-10       # relative residual: f32 reaches ~1e-6
-    flow = AMRFlow(hier, dtype, DENSITY, NU * DENSITY, tolerance=tol)
+    flow = _flow(n0, refined, ratio=ratio)
+    hier = flow.hier
     flow.set_velocity(exact(0.0))
     flow.project(None)
     h_f = hier.finest.h
@@ -106,7 +210,9 @@ def run(preset: str = "quick") -> dict:
     order = math.log(a["error"] / b["error"]) / math.log(b["n0"] / a["n0"])
     # the uniform grid at the level-0 spacing: the same solver without level 1, same dt
     uniform = simulate(b["n0"], cfg["time"], refined=False, dt=b["dt"])
+    uniform_a = simulate(a["n0"], cfg["time"], refined=False, dt=b["dt"])
     reference_uniform = tgv.simulate(b["n0"], cfg["time"])
+    two = two_mode_ratio(cfg["two_mode_n0"], cfg["time"])
     f64 = runtime.current()["precision"] == "f64"
     metrics = {
         "order": order,
@@ -114,6 +220,8 @@ def run(preset: str = "quick") -> dict:
         "max_div": max(r["max_div"] for r in runs),
         "errors": {str(r["n0"]): r["error"] for r in runs},
         "err_uniform": uniform["error"],
+        "uniform_order": math.log(uniform_a["error"] / uniform["error"]) / math.log(b["n0"] / a["n0"]),
+        **two,
         "err_uniform_solver": reference_uniform["error"],
         "iterations_per_step": [r["iterations_per_step"] for r in runs],
         "cells_per_level": [r["cells"] for r in runs],
@@ -121,6 +229,9 @@ def run(preset: str = "quick") -> dict:
         "precision": runtime.current()["precision"],
     }
     div_max = 1e-8 if f64 else 1e-4
-    reference = {"order_min": 1.8, "err_ratio_max": 1.0, "max_div_max": div_max}
+    # the issue's target stays the vortex's err_ratio; err_ratio_two_mode (a flow whose level-0
+    # error is not superconvergent, module docstring) is reported beside it
+    reference = {"order_min": 1.8, "err_ratio_max": 1.0, "max_div_max": div_max,
+                 "err_ratio_two_mode_max": 1.0}
     passed = order >= 1.8 and metrics["err_ratio"] <= 1.0 and metrics["max_div"] <= div_max
     return {"metrics": metrics, "reference": reference, "passed": bool(passed)}
