@@ -18,7 +18,8 @@
    bandwidth in s; a cubic smoothing spline by generalised cross-validation where there is
    no beat). Tail-angle tables (chains of
    angles) are fitted twice: the first fit finds the outlying angles, then the angles are
-   smoothed in time (`repair.smooth_chords`) and fitted again with a light spatial penalty;
+   smoothed in time (`repair.smooth_chords`) and fitted again with a light spatial penalty,
+   whose fit parameters are smoothed at the same bandwidth;
 7. with ``bouts``, each segment is split into swim bouts (`bouts.find_bouts`);
 8. each piece becomes a Sequence on ``stations`` uniform stations, with the default larva's
    morphology scaled to ℓ, and is written atomically with provenance attributes.
@@ -176,7 +177,7 @@ def _pieces(a: int, b: int, frames, fit, usable, o: ImportOptions, basis,
             chain_band: float | str | None = None) -> list[Piece]:
     """Frames [a, b) smoothed and bridged in time, and split into bouts with ``o.bouts``.
     chain_band: for a chain of angles, the bandwidth its angles were smoothed with (its fit
-    parameters are then only cross-validated)."""
+    parameters are smoothed at the same one)."""
     from tifish.pose.bouts import find_bouts
 
     ok = usable[a:b]
@@ -196,12 +197,13 @@ def _pieces(a: int, b: int, frames, fit, usable, o: ImportOptions, basis,
     time = frames[a:b] / float(o.fps)
     weight = np.nan_to_num(weight)
     J = basis.size
-    if chain_band is None:
-        band = _bandwidth(time, values[:, 1:1 + J], weight[:, 1:1 + J], basis, o)
-        smooth = repair.smooth_in_time(time, values, weight, band)
-    else:
-        band = chain_band
-        smooth = repair.smooth_in_time(time, values, weight, "gcv")
+    # A chain's fit parameters are smoothed again at its angles' bandwidth: the refitted chain
+    # leaves frame-to-frame noise that cross-validation kept (import-synthetic, angle table,
+    # fast start: curvature_rms_rel 0.103 cross-validated, 0.099 so; 0.09-0.12 on three other
+    # draws, each 0.004-0.009 lower), and its gaps are bridged with the order-4 fill as a choice.
+    band = (_bandwidth(time, values[:, 1:1 + J], weight[:, 1:1 + J], basis, o)
+            if chain_band is None else chain_band)
+    smooth = repair.smooth_in_time(time, values, weight, band)
     whole = Piece(a, b, time, smooth[:, 0], smooth[:, 1:1 + J], smooth[:, 1 + J:], bandwidth=band)
     if not o.bouts:
         return [whole]
