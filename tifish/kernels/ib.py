@@ -238,6 +238,15 @@ def direct_forcing(target: ti.template(), current: ti.template(), gain: ti.templ
 
 
 @ti.kernel
+def accumulate(total: ti.template(), vec: ti.template(), scale: float):
+    """total += scale vec per point (vec3 fields of one shape): sums a forcing over the steps
+    on the device (`tifish.run.loads.IBLoad`), so a step copies nothing to the host."""
+    ti.loop_config(serialize=ti.static(one_thread(vec.shape, LIGHT)))
+    for p in range(vec.shape[0]):
+        total[p] += scale * vec[p]
+
+
+@ti.kernel
 def remove_rigid(force: ti.template(), total: ti.template(), points: ti.template(),
                  centre: ti.math.vec3, shift: ti.math.vec3, spin: ti.math.vec3):
     """force -= shift + spin × (X - centre), and the same from total, per point: takes a rigid
