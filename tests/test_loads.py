@@ -34,3 +34,45 @@ def test_body_loads_subtract_the_layer_momentum_rate_only_when_asked():
     f = body_loads(frames, t, R, True)
     np.testing.assert_allclose(f[..., 0], 1.0)
     np.testing.assert_allclose(f[..., 1], 1.0 - 3.0, atol=1e-12)
+
+
+def test_ib_load_sums_the_steps_impulse_on_the_device_and_resets():
+    """IBLoad.add_step over three steps then sample: the impulse term is −ρ Σ_steps F dt ΔV
+    per station (the hat-weighted sum of `Segments`), computed here on the host; the next
+    interval starts from zero."""
+    import taichi as ti
+
+    import tifish
+    from tifish.forces.segments import Segments
+    from tifish.run import runtime
+    from tifish.run.loads import IBLoad
+
+    if runtime.current() is None:
+        tifish.init(arch="cpu", precision="f64", quiet=True)
+    rng = np.random.default_rng(5)
+    P, rho = 40, 1000.0
+    station = np.sort(rng.uniform(0.0, 1e-3, P))
+    s = np.linspace(0.0, 1e-3, 6)
+    dv = rng.uniform(1e-12, 2e-12, P)
+
+    class Body:
+        volume_np = dv
+        Ftot = ti.Vector.field(3, ti.f64, shape=P)
+
+        @staticmethod
+        def state(t):
+            return None, np.zeros((P, 3))
+
+    load = IBLoad(station, s, rho)
+    total = np.zeros((P, 3))
+    for dt in (1e-5, 2e-5, 1.5e-5):
+        F = rng.normal(size=(P, 3))
+        Body.Ftot.from_numpy(F)
+        load.add_step(Body, dt)
+        total += F * dt
+    got = load.sample(Body, 0.0)
+    seg = Segments(station, s, "hat")
+    want = seg.station_forces(-rho * total * dv[:, None]) / seg.weights[:, None]
+    np.testing.assert_allclose(got[0], want, rtol=1e-12)
+    assert np.abs(got[0]).max() > 0
+    np.testing.assert_array_equal(load.sample(Body, 0.0)[0], 0.0)
