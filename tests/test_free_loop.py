@@ -1,4 +1,6 @@
 """Tests of tifish.run.free_loop: the free body's pose as kinematics and as a swum sequence."""
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -86,3 +88,25 @@ def test_a_free_run_resumed_from_a_capture_finishes_bit_for_bit_as_the_uninterru
     assert sorted(a) == sorted(b) and len(a["free/trajectory/time"]) == original.steps + 1
     for key in a:
         np.testing.assert_array_equal(a[key], b[key], err_msg=key)
+
+
+@pytest.mark.slow  # one free run of the demo's 60 ms at ci (about a minute here)
+def test_bundled_free_demo_is_what_its_command_makes(tmp_path):
+    """demos/steady_3dpf_free.h5 (`make demo`'s sequence) is `tifish synth steady --free --age 3
+    --cycles 3 --arch cpu` as README and demos/run_demo.py say: remade here, the same motion."""
+    import subprocess
+    import sys
+
+    from tifish.io.sequence import read_sequence
+
+    root = Path(__file__).resolve().parents[1]
+    out = tmp_path / "free.h5"
+    subprocess.run([sys.executable, "-m", "tifish.cli", "synth", "steady", "--free", "--age", "3",
+                    "--cycles", "3", "--arch", "cpu", "-o", str(out)], check=True,
+                   capture_output=True)
+    a, b = read_sequence(root / "demos" / "steady_3dpf_free.h5"), read_sequence(out)
+    np.testing.assert_array_equal(a.time, b.time)
+    # 1e-6 ℓ: rounding may differ on another CPU and grows over the coupled run
+    np.testing.assert_allclose(a.head_position, b.head_position, rtol=0, atol=1e-6 * a.length)
+    np.testing.assert_allclose(a.head_rotation, b.head_rotation, rtol=0, atol=1e-6)
+    np.testing.assert_array_equal(a.curvature, b.curvature)
