@@ -234,7 +234,7 @@ def smooth_in_time(time: np.ndarray, values: np.ndarray, weight: np.ndarray,
 
     time: (N,) s. weight: (N,) or (N,P), the inverse relative variance of each frame's value (0
     where the frame is not to be trusted). ``bandwidth`` h (s): the Whittaker smoother of order
-    4 (`whittaker`; frames on a uniform clock), which keeps 1 / (1 + (ω h)⁸) of a wave of
+    4 (`whittaker`; frames on a uniform clock), which keeps about 1 / (1 + (ω h)⁸) of a wave of
     angular frequency ω and leaves the accelerations at a segment's ends to the data. "gcv"
     (or None): a cubic smoothing spline, Σ w_n (v_n − f(t_n))² + λ ∫ f''² dt (t in frames),
     whose λ generalised cross-validation chooses for each column (Craven & Wahba 1979: the λ
@@ -252,6 +252,7 @@ def smooth_in_time(time: np.ndarray, values: np.ndarray, weight: np.ndarray,
     t = (np.asarray(time, float) - time[0]) / dt  # in frames: GCV's search is then well scaled
     gcv = bandwidth in (None, "gcv")
     h = None if gcv else float(bandwidth) / dt
+    uniform = not gcv and bool(np.max(np.abs(np.rint(t) - t)) <= 1e-6)
     for j in range(out.shape[1]):
         keep = (w[:, j] > 0) & np.isfinite(out[:, j])
         if keep.sum() < 5:
@@ -260,11 +261,11 @@ def smooth_in_time(time: np.ndarray, values: np.ndarray, weight: np.ndarray,
         inside = (t >= x[0]) & (t <= x[-1])
         col = out[:, j]
         y_grid = np.where(keep, col, 0.0)          # the data, before the spline overwrites them
-        spline = make_smoothing_spline(x, y, w=wk, lam=None if gcv else h ** 4)
-        col[inside] = spline(t[inside])
+        if not uniform or not keep[inside].all():  # the spline smooths, or bridges lost frames
+            spline = make_smoothing_spline(x, y, w=wk, lam=None if gcv else h ** 4)
+            col[inside] = spline(t[inside])
         refit = None
-        frames = np.rint(t)
-        if not gcv and np.max(np.abs(frames - t)) <= 1e-6:
+        if uniform:
             w_grid = np.where(keep, w[:, j], 0.0)
 
             def refit(drop, y_grid=y_grid, w_grid=w_grid, lo=int(np.argmax(keep)),

@@ -35,7 +35,6 @@ class IBLoad:
         self.segments = Segments(np.asarray(station, float), s, "hat")
         self.density = float(density)
         self._impulse = None          # device field (P,) vec3, the interval's ∫F dt
-        self._steps = 0
 
     def add_step(self, body, dt: float) -> None:
         """Add this step's forcing impulse ∫F dt (per unit mass, m/s) of every point, summed on
@@ -47,17 +46,15 @@ class IBLoad:
         if self._impulse is None or self._impulse.shape != body.Ftot.shape:
             self._impulse = ti.Vector.field(3, body.Ftot.dtype, shape=body.Ftot.shape)
         kib.accumulate(self._impulse, body.Ftot, dt)
-        self._steps += 1
 
     def sample(self, body, t: float) -> np.ndarray:
         seg = self.segments
         dv = np.asarray(body.volume_np, float)[:, None]
-        if self._impulse is None or not self._steps:
+        if self._impulse is None:
             impulse = np.zeros(dv.shape[:1] + (3,))
         else:
             impulse = np.asarray(self._impulse.to_numpy(), float)
             self._impulse.fill(0)
-        self._steps = 0
         held = self.density * np.asarray(body.state(t)[1], float) * dv
         return np.stack([seg.station_forces(-self.density * impulse * dv),
                          seg.station_forces(held)]) / seg.weights[None, :, None]
