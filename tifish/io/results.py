@@ -42,6 +42,10 @@ LAYOUT: dict[str, tuple[tuple[str, ...], str]] = {
     "power/kinetic": (("time", "s"), "W/m"),
     "power/resultant": (("time", "s"), "W/m"),
     "grid/cells": (("time", "level"), "1"),
+    "flow/kinetic_energy": (("time",), "J"),
+    "flow/dissipation": (("time",), "W"),
+    "flow/kinetic_energy_box": (("time",), "J"),
+    "flow/dissipation_box": (("time",), "W"),
 }
 
 

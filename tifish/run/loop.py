@@ -26,7 +26,7 @@ DIVERGENCE_SPEED_FACTOR = 100.0
 
 FRAME_KEYS = ("force", "pressure_force", "viscous_force", "total_force", "total_torque",
               "ib_force", "ib_torque", "max_divergence", "slip", "layer_momentum",
-              "layer_angular_momentum", "ib_load")
+              "layer_angular_momentum", "ib_load", "fluid_energy")
 
 #: Entries of a capture besides the solver's (tagged ``"<tag>:solver...."``), always present.
 RUN_ENTRIES = tuple(f"frames/{k}" for k in FRAME_KEYS) + (
@@ -169,6 +169,14 @@ class FlowRun:
         self.frames["ib_load"].append(self.ib_load.sample(self.body, t))
         self.frames["max_divergence"].append(float(self.solver.max_divergence()))
         self.frames["slip"].append(float(self.body.slip))
+        self.frames["fluid_energy"].append(self._fluid_energy(t))
+
+    def _fluid_energy(self, t: float) -> np.ndarray:
+        """(kinetic energy J and dissipation W of the fluid outside the body, the same of the
+        whole box) now (`tifish.flow.energy.fluid_energy`)."""
+        from tifish.flow.energy import BodySections, fluid_energy
+
+        return fluid_energy(self.solver, BodySections.of(self.stress_kinematics(), t))
 
     # --- checkpoints ---------------------------------------------------------------------
     def capture(self) -> tuple[dict[str, np.ndarray], dict]:
@@ -267,6 +275,10 @@ class FlowRun:
                              self.stress.segments.weights, self.cfg.layer_correction)
         data["flow/max_divergence"] = np.asarray(self.frames["max_divergence"])
         data["flow/ib_slip"] = np.asarray(self.frames["slip"])
+        energy = np.asarray(self.frames["fluid_energy"], float).reshape(-1, 4)
+        for col, key in enumerate(("kinetic_energy", "dissipation", "kinetic_energy_box",
+                                   "dissipation_box")):
+            data[f"flow/{key}"] = energy[:, col]
         data["grid/cells"] = np.full((n, 1), int(np.prod(self.domain.shape)))
         return data
 

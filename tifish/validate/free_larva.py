@@ -136,6 +136,11 @@ def run(preset: str = "quick") -> dict:
         metrics[f"M_peak_{name}"] = reference_metrics(other)["M_peak"]
         for key, value in balance_errors(other, kin).items():
             metrics[f"{key}_{name}"] = value
+    from tifish.validate.larva_refined import power_balance_metrics
+
+    metrics["power_balance_err"] = power_balance_metrics(res_again).get("power_balance_err")
+    metrics["power_balance_err_free_run"] = power_balance_metrics(res_free).get(
+        "power_balance_err")
     metrics["M_wave_speed_over_curvature_wave_speed"] = \
         ref_again["M_wave_speed_over_curvature_wave_speed"]
     sel = last_beat(res_again["time"])

@@ -100,6 +100,10 @@ def run(preset: str = "quick") -> dict:
     metrics["cells_per_length"] = list(p["cells"])
     metrics["cells_finest"] = int(runs[-1]["grid/cells"][0].sum())
     metrics["M_peak_per_run"] = [reference_metrics(r)["M_peak"] for r in runs]
+    from tifish.validate.larva_refined import power_balance_metrics
+
+    metrics["power_balance_err_per_run"] = [power_balance_metrics(r).get("power_balance_err")
+                                            for r in runs]
     reference = {"peak_M_s_over_L": [0.3, 0.55], "M_wave_speed_over_curvature_wave_speed": ">= 1.5 (paper 2.15)",
                  "fluid_power_peak_s_over_L": "near 1 (tail tip)", "convergence_ratio": "< 1"}
     passed = (0.3 <= metrics["peak_M_s_over_L"] <= 0.55

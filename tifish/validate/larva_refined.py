@@ -63,6 +63,19 @@ def convergence(M1: float, M2: float, M3: float) -> dict:
             "finest_rel_diff": abs(M2 - M3) / abs(M3)}
 
 
+def power_balance_metrics(res) -> dict:
+    """``power_balance_err`` over the run (`tifish.flow.energy.results_power_balance`: the
+    body's work ∫∫ P_fluid ds dt against the fluid's kinetic energy change and dissipation
+    outside the body) with its three parts (J); empty for results without the energy."""
+    from tifish.flow.energy import results_power_balance
+
+    pb = results_power_balance(res)
+    if pb is None:
+        return {}
+    return {"power_balance_err": pb.error, "body_work": pb.work,
+            "fluid_kinetic_change": pb.kinetic_change, "fluid_dissipated": pb.dissipated}
+
+
 def beat_metrics(res, kin=None) -> dict:
     """Per-run metrics over the last tail beat (module docstring); with the kinematics
     ``kin`` also the peak moments of the traction alone and of the immersed boundary's load."""
@@ -84,7 +97,8 @@ def beat_metrics(res, kin=None) -> dict:
             "beam_residual_rms": base["residual_rms"],
             "tail_power_share": float(np.trapezoid(per_length[tail], s[tail]) / total)
             if total != 0 else float("nan"),
-            "cells_per_level": [int(c) for c in res["grid/cells"][-1]]} | (
+            "cells_per_level": [int(c) for c in res["grid/cells"][-1]],
+            **power_balance_metrics(res)} | (
         {} if kin is None else {
             "peak_M_traction": peak_moment(
                 kin, res, res["fluid/pressure_force"] + res["fluid/viscous_force"]),
@@ -131,11 +145,13 @@ def run(preset: str = "quick") -> dict:
     metrics = {"runs": per_run, **convergence(M1, M2, M3),
                "field_rel_diff": float(np.linalg.norm(fine - mid) / np.linalg.norm(fine)),
                "wave_speed_ratio": per_run[-1]["wave_speed_ratio"],
+               "power_balance_err": per_run[-1].get("power_balance_err", float("nan")),
                "traction": convergence(*(m["peak_M_traction"] for m in per_run)),
                "ib": convergence(*(m["peak_M_ib"] for m in per_run))}
     reference = {"convergence_ratio_max": 0.5, "finest_rel_diff_max": 0.05,
-                 "field_rel_diff_max": 0.05, "wave_speed_ratio_paper": 2.15,
+                 "field_rel_diff_max": 0.05, "power_balance_err_max": 0.05, "wave_speed_ratio_paper": 2.15,
                  "source": "Voesenek et al. 2020 (fluid power dominates the resultant)"}
     passed = (metrics["convergence_ratio"] <= 0.5 and metrics["finest_rel_diff"] <= 0.05
-              and metrics["field_rel_diff"] <= 0.05)
+              and metrics["field_rel_diff"] <= 0.05
+              and abs(metrics["power_balance_err"]) <= 0.05)
     return {"metrics": metrics, "reference": reference, "passed": bool(passed)}

@@ -1,0 +1,161 @@
+"""The fluid's energy budget: kinetic energy and viscous dissipation outside a body.
+
+For the fluid outside a body in a closed box of no-slip walls (the `simulate` box),
+
+    ∫ P_fluid ds  =  d/dt ∫_out ½ ρ |u|² dV  +  ∫_out 2 µ S:S dV
+
+(SPEC.md section 6: P_fluid the power the body gives the fluid per length; the walls do no
+work and nothing flows through them). `fluid_energy` gives the two terms on the right at one
+instant, on a uniform grid or over a hierarchy's valid cells (each cell once, at its finest
+level); `power_balance` compares their budget over a run with the body's work. What the
+budget misses is the scheme's own dissipation (upwinded convection, the immersed boundary's
+smearing of the skin) and the error of the sampled loads: the balance is a check of the
+whole flow-and-stress chain, not of one part.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+#: Columns of `fluid_energy`'s array (J, W, J, W).
+COLUMNS = ("kinetic_outside", "dissipation_outside", "kinetic", "dissipation")
+
+
+@dataclass
+class BodySections:
+    """The body's sections at one instant (world frame): centreline points ``X`` (S,3) m,
+    lateral and dorsal unit vectors ``lat``, ``dor`` (S,3), half-width ``a`` and
+    half-height ``b`` (S,) m, and a bounding ``box`` (2,3) m."""
+
+    X: np.ndarray
+    lat: np.ndarray
+    dor: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
+    box: np.ndarray
+
+    @classmethod
+    def of(cls, kin, t: float) -> "BodySections":
+        """The sections of kinematics ``kin`` (a BodyKinematics) at time t (s)."""
+        X = np.asarray(kin.centreline_world(t), float)
+        R = np.asarray(kin.head_frame(t).rotation, float)
+        th = np.asarray(kin.theta(t), float)
+        lat_head = np.stack([-np.sin(th), np.cos(th), np.zeros_like(th)], axis=1)
+        lat = lat_head @ R.T
+        dor = np.broadcast_to(R[:, 2], X.shape).copy()
+        a = 0.5 * np.asarray(kin.morphology.width_at(kin.s), float)
+        b = 0.5 * np.asarray(kin.morphology.height_at(kin.s), float)
+        r = float(max(np.max(a), np.max(b)))
+        box = np.stack([X.min(axis=0) - r, X.max(axis=0) + r])
+        return cls(X, lat, dor, a, b, box)
+
+    @classmethod
+    def none(cls) -> "BodySections":
+        """No body: every cell is outside."""
+        z = np.zeros((1, 3))
+        return cls(z, z, z, np.zeros(1), np.zeros(1), np.zeros((2, 3)))
+
+    @property
+    def n(self) -> int:
+        return 0 if self.a.size < 2 else int(self.a.size)
+
+    def device(self) -> tuple:
+        from tifish.amr.device import real_array
+        import taichi as ti
+
+        return (real_array(self.X, ti.f64), real_array(self.lat, ti.f64),
+                real_array(self.dor, ti.f64), real_array(self.a, ti.f64),
+                real_array(self.b, ti.f64), self.n, real_array(self.box, ti.f64))
+
+
+def fluid_energy(solver, body: BodySections | None = None) -> np.ndarray:
+    """(kinetic energy outside the body J, dissipation outside W, kinetic energy of the
+    whole box J, dissipation of the whole box W) of the flow in ``solver`` (a
+    `tifish.flow.solver.FlowSolver` or a `tifish.amr.flow.AMRFlow`), (4,) float64."""
+    body = body or BodySections.none()
+    from tifish.amr.flow import AMRFlow
+
+    if isinstance(solver, AMRFlow):
+        return _hierarchy_energy(solver, body)
+    return _grid_energy(solver, body)
+
+
+def _grid_energy(solver, body: BodySections) -> np.ndarray:
+    import taichi as ti
+
+    from tifish.amr.device import index_array, real_array
+    from tifish.kernels import energy as KE
+
+    g = solver.grid
+    partial = ti.ndarray(ti.f64, shape=(g.shape[0], 4))
+    periodic = index_array(np.asarray(solver.boundary.periodic_axes(), dtype=np.int64))
+    KE.grid_energy(g.u, g.v, g.w, g.h, real_array(g.origin, ti.f64), periodic,
+                   float(solver.density), float(solver.viscosity), *body.device(), partial)
+    return partial.to_numpy().sum(axis=0)
+
+
+def _hierarchy_energy(flow, body: BodySections) -> np.ndarray:
+    import taichi as ti
+
+    from tifish.amr.device import index_array, real_array
+    from tifish.kernels import energy as KE
+
+    flow.ensure_synchronised()
+    hier = flow.hier
+    dev = body.device()
+    origin = real_array(hier.origin, ti.f64)
+    periodic = index_array(np.asarray(hier.periodic, dtype=np.int64))
+    mu = flow.nu * flow.density
+    total = np.zeros(4)
+    for l, (lf, lay) in enumerate(zip(flow.levels, hier.levels)):
+        if lay.n_blocks == 0:
+            continue
+        partial = ti.ndarray(ti.f64, shape=(lay.n_blocks, 4))
+        KE.block_energy(*lf.u, lf.lay, flow.poisson.masks[l], index_array(lay.blocks),
+                        lay.n_blocks, lay.block, lay.ghost, lay.h, origin,
+                        index_array(np.asarray(lay.cells, dtype=np.int64)), periodic,
+                        flow.density, mu, *dev, partial)
+        total += partial.to_numpy().sum(axis=0)
+    return total
+
+
+@dataclass
+class PowerBalance:
+    """The body's work on the fluid against the fluid's energy budget over a run (J), and
+    their relative difference ``error`` = (work − budget) / |work| (> 0: energy the budget
+    does not see, the scheme's own dissipation among it)."""
+
+    work: float
+    kinetic_change: float
+    dissipated: float
+    error: float
+
+    @property
+    def budget(self) -> float:
+        return self.kinetic_change + self.dissipated
+
+
+def power_balance(time: np.ndarray, body_power: np.ndarray, kinetic: np.ndarray,
+                  dissipation: np.ndarray) -> PowerBalance:
+    """The balance from samples at times (T,) s of the body's power on the fluid (∫ P_fluid
+    ds, W), the fluid's kinetic energy outside the body (J) and its dissipation (W): work =
+    ∫ P dt and ∫ Φ dt by the trapezoidal rule, the kinetic change end minus start."""
+    time = np.asarray(time, float)
+    work = float(np.trapezoid(body_power, time))
+    dissipated = float(np.trapezoid(dissipation, time))
+    change = float(kinetic[-1] - kinetic[0])
+    return PowerBalance(work, change, dissipated,
+                        (work - change - dissipated) / max(abs(work), 1e-300))
+
+
+def results_power_balance(res) -> PowerBalance | None:
+    """The balance over the whole run of a results file (`tifish.io.results.Results` of
+    `simulate`): the body's power ∫ ``power/fluid`` ds against ``flow/kinetic_energy`` and
+    ``flow/dissipation``; None for a file without them (written before they existed, or by
+    `dynamics`)."""
+    if "flow/kinetic_energy" not in res or "power/fluid" not in res:
+        return None
+    body = np.trapezoid(res["power/fluid"], res["s"], axis=1)
+    return power_balance(res["time"], body, res["flow/kinetic_energy"],
+                         res["flow/dissipation"])
