@@ -58,7 +58,8 @@ def test_a_resume_across_regrids_finishes_bit_for_bit(monkeypatch):
     monkeypatch.setattr(adaptive_loop, "MAX_INTERVAL", 3)
     monkeypatch.setattr(adapt, "LOOKAHEAD", 1)
     kin = _kin()
-    cfg = _cfg(duration=0.0015, vorticity_thresholds=(50.0,))
+    # with the energy split: its sums go through the capture too
+    cfg = _cfg(duration=0.0015, vorticity_thresholds=(50.0,), energy_budget=True)
     original = AdaptiveFlowRun(kin, cfg)
     for _ in range(2):
         original.advance_to_next_output()
@@ -74,6 +75,6 @@ def test_a_resume_across_regrids_finishes_bit_for_bit(monkeypatch):
     assert resumed.adapt.regrids == original.adapt.regrids
     assert [h["step"] for h in resumed.adapt.history] == [
         h["step"] for h in original.adapt.history[plans:]]
-    assert sorted(a) == sorted(b)
+    assert sorted(a) == sorted(b) and "flow/forcing_energy" in a
     for key in a:
         np.testing.assert_array_equal(a[key], b[key], err_msg=key)

@@ -36,7 +36,7 @@ def _tgv_exact():
     return RHO * U * U * V / 4, MU * U * U * V
 
 
-def test_taylor_green_energy_and_dissipation_converge_at_second_order():
+def test_taylor_green_energy_exact_and_dissipation_second_order():
     e_ex, phi_ex = _tgv_exact()
     errs = []
     for n in (16, 32, 64):
@@ -44,9 +44,10 @@ def test_taylor_green_energy_and_dissipation_converge_at_second_order():
         assert (e_out, phi_out) == (e, phi)          # no body: all outside
         errs.append((abs(e / e_ex - 1), abs(phi / phi_ex - 1)))
     errs = np.asarray(errs)
-    order = np.log2(errs[1] / errs[2])
-    assert np.all(errs[2] < 3e-3), errs
-    assert np.all(order > 1.8), order
+    # e is the face norm: point samples of sin² on a periodic grid average to ½ exactly
+    assert np.all(errs[:, 0] < 1e-12), errs
+    order = np.log2(errs[1, 1] / errs[2, 1])
+    assert errs[2, 1] < 1e-3 and order > 1.8, (errs, order)
 
 
 def test_taylor_green_decay_rate_is_the_dissipation():
@@ -213,3 +214,44 @@ def test_walls_on_a_hierarchy_as_on_the_grid():
         flow.levels[0].u[c].from_numpy(arr)
     flow.synchronised = False
     np.testing.assert_allclose(fluid_energy(flow), fluid_energy(s), rtol=1e-12)
+
+
+def test_step_energy_splits_a_step():
+    """The vortex (no forcing): the parts sum to the whole change, the forcing's is nothing,
+    and predictor + projection removes ∫Φ dt (to the time discretisation: 0.1 % here)."""
+    from tifish.flow.energy import StepEnergy, box_kinetic_energy
+
+    s = _tgv_solver(32)
+    mon = StepEnergy()
+    s.monitor = mon
+    dt = 0.25 * (L / 32) / (2 * U)
+    e0 = box_kinetic_energy(s)
+    phi = [fluid_energy(s)[3]]
+    for _ in range(10):
+        s.step(dt)
+        phi.append(fluid_energy(s)[3])
+    assert box_kinetic_energy(s) - e0 == pytest.approx(mon.totals().sum(), rel=1e-12)
+    assert abs(mon.forcing) < 1e-12 * abs(mon.predictor)      # round-off
+    viscous = np.trapezoid(phi, dx=dt)
+    lost = -(mon.predictor + mon.projection)
+    assert lost == pytest.approx(viscous, rel=0.03)
+
+
+def test_balance_metrics_of_a_results_file():
+    """A results file's balance: the body's work from power/fluid over s and t, the split's
+    scheme share from the cumulative step sums, by hand."""
+    from tifish.flow.energy import balance_metrics
+
+    t = np.linspace(0.0, 0.01, 11)
+    s = np.linspace(0.0, 0.004, 5)
+    res = {"time": t, "s": s, "power/fluid": np.full((11, 5), 2.0e-3),   # W/m: 8 µW total
+           "flow/kinetic_energy": 1e-8 * t / t[-1], "flow/dissipation": np.full(11, 4e-6),
+           "flow/dissipation_box": np.full(11, 5e-6),
+           "flow/predictor_energy": -9e-8 * t / t[-1], "flow/forcing_energy": 1e-7 * t / t[-1],
+           "flow/projection_energy": -1e-9 * t / t[-1]}
+    m = balance_metrics(res)
+    assert m["body_work"] == pytest.approx(8e-8)
+    assert m["power_balance_err"] == pytest.approx((8e-8 - 1e-8 - 4e-8) / 8e-8)
+    assert m["forcing_work"] == pytest.approx(1e-7)
+    assert m["scheme_share"] == pytest.approx((9.1e-8 - 5e-8) / 1e-7)
+    assert balance_metrics({"time": t}) == {}

@@ -111,6 +111,7 @@ class AMRFlow:
         self.step_count = 0
         self.dt_prev: float | None = None
         self.forcings: list = []
+        self.monitor = None              # as FlowSolver.monitor
         self.synchronised = False        # ghosts and covered faces match the own faces
         self.last_iterations = 0
         self.profile = False             # time the phases (with a sync around each)
@@ -130,12 +131,20 @@ class AMRFlow:
     # --- the time step ---------------------------------------------------------------
     def step(self, dt: float) -> None:
         """Advance by ``dt`` seconds: predict, force, project, correct."""
+        if self.monitor is not None:
+            self.monitor.before(self)
         self.predict(dt)
+        if self.monitor is not None:
+            self.monitor.after_predict(self)
         with self._phase("forcing"):
             for forcing in self.forcings:
                 forcing.apply(self, dt)
         self.sides.apply(self.levels[0].u)
+        if self.monitor is not None:
+            self.monitor.after_forcing(self)
         self.project(dt)
+        if self.monitor is not None:
+            self.monitor.after(self)
         self.time += dt
         self.step_count += 1
         self.dt_prev = dt

@@ -73,15 +73,24 @@ def fluid_energy(solver, body: BodySections | None = None) -> np.ndarray:
     """(kinetic energy outside the body J, dissipation outside W, kinetic energy of the
     whole box J, dissipation of the whole box W) of the flow in ``solver`` (a
     `tifish.flow.solver.FlowSolver` or a `tifish.amr.flow.AMRFlow`), (4,) float64."""
-    body = body or BodySections.none()
+    return _energy(solver, body or BodySections.none(), 1)
+
+
+def box_kinetic_energy(solver) -> float:
+    """The kinetic energy (J) of the whole box, as `fluid_energy`'s third column (cheaper:
+    no strain, no body)."""
+    return float(_energy(solver, BodySections.none(), 0)[2])
+
+
+def _energy(solver, body: BodySections, strain: int) -> np.ndarray:
     from tifish.amr.flow import AMRFlow
 
     if isinstance(solver, AMRFlow):
-        return _hierarchy_energy(solver, body)
-    return _grid_energy(solver, body)
+        return _hierarchy_energy(solver, body, strain)
+    return _grid_energy(solver, body, strain)
 
 
-def _grid_energy(solver, body: BodySections) -> np.ndarray:
+def _grid_energy(solver, body: BodySections, strain: int) -> np.ndarray:
     import taichi as ti
 
     from tifish.amr.device import index_array, real_array
@@ -91,11 +100,12 @@ def _grid_energy(solver, body: BodySections) -> np.ndarray:
     partial = ti.ndarray(ti.f64, shape=(g.shape[0], 4))
     periodic = index_array(np.asarray(solver.boundary.periodic_axes(), dtype=np.int64))
     KE.grid_energy(g.u, g.v, g.w, g.h, real_array(g.origin, ti.f64), periodic,
-                   float(solver.density), float(solver.viscosity), *body.device(), partial)
+                   float(solver.density), float(solver.viscosity), *body.device(), strain,
+                   partial)
     return partial.to_numpy().sum(axis=0)
 
 
-def _hierarchy_energy(flow, body: BodySections) -> np.ndarray:
+def _hierarchy_energy(flow, body: BodySections, strain: int) -> np.ndarray:
     import taichi as ti
 
     from tifish.amr.device import index_array, real_array
@@ -115,9 +125,47 @@ def _hierarchy_energy(flow, body: BodySections) -> np.ndarray:
         KE.block_energy(*lf.u, lf.lay, flow.poisson.masks[l], index_array(lay.blocks),
                         lay.n_blocks, lay.block, lay.ghost, lay.h, origin,
                         index_array(np.asarray(lay.cells, dtype=np.int64)), periodic,
-                        flow.density, mu, *dev, partial)
+                        flow.density, mu, *dev, strain, partial)
         total += partial.to_numpy().sum(axis=0)
     return total
+
+
+class StepEnergy:
+    """What each part of the time step does to the box's kinetic energy, summed over the
+    steps (J): ``predictor`` (convection, viscosity and the lagged pressure gradient),
+    ``forcing`` (the immersed boundary's forcing: the work of the body on the fluid as the
+    solver applies it) and ``projection`` (what making the field divergence-free removes).
+    Install as a solver's ``monitor`` (`FlowSolver.step` and `AMRFlow.step` call ``before``,
+    ``after_predict``, ``after_forcing`` and ``after``).
+
+    Step by step, forcing = Δe − predictor − projection; with ∫ Φ dt the resolved viscous
+    dissipation, the scheme's own dissipation is −predictor − projection − ∫ Φ dt."""
+
+    def __init__(self, predictor: float = 0.0, forcing: float = 0.0, projection: float = 0.0):
+        self.predictor = float(predictor)
+        self.forcing = float(forcing)
+        self.projection = float(projection)
+        self._last = 0.0
+
+    def _mark(self, solver) -> float:
+        e, self._last = self._last, box_kinetic_energy(solver)
+        return self._last - e
+
+    def before(self, solver) -> None:
+        self._mark(solver)
+
+    def after_predict(self, solver) -> None:
+        self.predictor += self._mark(solver)
+
+    def after_forcing(self, solver) -> None:
+        self.forcing += self._mark(solver)
+
+    def after(self, solver) -> None:
+        self.projection += self._mark(solver)
+
+    def totals(self) -> np.ndarray:
+        """(predictor, forcing, projection) J."""
+        return np.array([self.predictor, self.forcing, self.projection])
 
 
 @dataclass
@@ -159,3 +207,25 @@ def results_power_balance(res) -> PowerBalance | None:
     body = np.trapezoid(res["power/fluid"], res["s"], axis=1)
     return power_balance(res["time"], body, res["flow/kinetic_energy"],
                          res["flow/dissipation"])
+
+
+def balance_metrics(res) -> dict:
+    """``power_balance_err`` over the run (`tifish.flow.energy.results_power_balance`: the
+    body's work ∫∫ P_fluid ds dt against the fluid's kinetic energy change and dissipation
+    outside the body) with its three parts (J); empty for results without the energy."""
+    pb = results_power_balance(res)
+    if pb is None:
+        return {}
+    out = {"power_balance_err": pb.error, "body_work": pb.work,
+           "fluid_kinetic_change": pb.kinetic_change, "fluid_dissipated": pb.dissipated}
+    if "flow/forcing_energy" in res:
+        # the run's energy split (`Preset.energy_budget`): the forcing's work on the fluid
+        # and the scheme's own dissipation (what the predictor and projection remove beyond
+        # the resolved viscous dissipation of the whole box)
+        lost = -(res["flow/predictor_energy"][-1] + res["flow/projection_energy"][-1])
+        viscous = float(np.trapezoid(res["flow/dissipation_box"], res["time"]))
+        out.update({"forcing_work": float(res["flow/forcing_energy"][-1]),
+                    "scheme_dissipated": float(lost - viscous),
+                    "scheme_share": float((lost - viscous) / max(abs(
+                        res["flow/forcing_energy"][-1]), 1e-300))})
+    return out

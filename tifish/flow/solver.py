@@ -81,6 +81,7 @@ class FlowSolver:
         self.abs_tolerance = float(abs_tolerance)
         self.max_cycles = int(max_cycles)
         self.forcings = list(forcings)
+        self.monitor = None     # a tifish.flow.energy.StepEnergy, or whatever watches the steps
         self.time = 0.0
         self.step_count = 0
         self.dt_prev: float | None = None
@@ -102,11 +103,19 @@ class FlowSolver:
     # --- the time step ---------------------------------------------------------------
     def step(self, dt: float) -> None:
         """Advance the flow by ``dt`` seconds: predict, force, project, correct."""
+        if self.monitor is not None:
+            self.monitor.before(self)
         self.predict(dt)
+        if self.monitor is not None:
+            self.monitor.after_predict(self)
         for forcing in self.forcings:
             forcing.apply(self, dt)
         self.apply_boundary()
+        if self.monitor is not None:
+            self.monitor.after_forcing(self)
         self.project(dt)
+        if self.monitor is not None:
+            self.monitor.after(self)
         self.time += dt
         self.step_count += 1
         self.dt_prev = dt

@@ -46,6 +46,9 @@ LAYOUT: dict[str, tuple[tuple[str, ...], str]] = {
     "flow/dissipation": (("time",), "W"),
     "flow/kinetic_energy_box": (("time",), "J"),
     "flow/dissipation_box": (("time",), "W"),
+    "flow/predictor_energy": (("time",), "J"),
+    "flow/forcing_energy": (("time",), "J"),
+    "flow/projection_energy": (("time",), "J"),
 }
 
 

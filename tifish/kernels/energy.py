@@ -2,7 +2,10 @@
 
 Per cell (edge h, volume h³) from the MAC face velocities:
 
-    e   = ½ ρ |u_c|² h³                 u_c the mean of each component's two faces
+    e   = ½ ρ |u|² h³                   |u|² = Σ_a the mean of u_a² over the cell's two
+                                         a-faces (so Σ e is the solver's own energy norm,
+                                         ½ ρ h³ Σ_faces u², in which the projection is
+                                         orthogonal)
     Φ   = 2 µ S:S h³,  S = ½ (∇u + ∇uᵀ)  diagonal of S from the cell's own two faces,
                                          each off-diagonal S_ab² the mean over the cell's
                                          four a-b edges of the compact edge differences
@@ -149,43 +152,46 @@ def block_face(f0: ti.template(), f1: ti.template(), f2: ti.template(), lay: ti.
 
 @ti.func
 def cell_terms(get: ti.template(), f0: ti.template(), f1: ti.template(), f2: ti.template(),
-               lay: ti.template(), ctx, i, j, k, h):
-    """(|u_c|², 2 S:S) of cell (i, j, k) (module docstring)."""
+               lay: ti.template(), ctx, i, j, k, h, strain):
+    """(|u|², 2 S:S) of cell (i, j, k) (module docstring); S:S only where ``strain`` ≠ 0
+    (0 otherwise)."""
     inv = 1.0 / h
-    uc = ti.Vector([0.5 * (get(f0, f1, f2, lay, ctx, 0, i, j, k)
-                           + get(f0, f1, f2, lay, ctx, 0, i + 1, j, k)),
-                    0.5 * (get(f0, f1, f2, lay, ctx, 1, i, j, k)
-                           + get(f0, f1, f2, lay, ctx, 1, i, j + 1, k)),
-                    0.5 * (get(f0, f1, f2, lay, ctx, 2, i, j, k)
-                           + get(f0, f1, f2, lay, ctx, 2, i, j, k + 1))])
-    d0 = (get(f0, f1, f2, lay, ctx, 0, i + 1, j, k) - get(f0, f1, f2, lay, ctx, 0, i, j, k)) * inv
-    d1 = (get(f0, f1, f2, lay, ctx, 1, i, j + 1, k) - get(f0, f1, f2, lay, ctx, 1, i, j, k)) * inv
-    d2 = (get(f0, f1, f2, lay, ctx, 2, i, j, k + 1) - get(f0, f1, f2, lay, ctx, 2, i, j, k)) * inv
-    ss = d0 * d0 + d1 * d1 + d2 * d2
+    q2 = 0.0
+    for c in ti.static(range(3)):
+        lo = get(f0, f1, f2, lay, ctx, c, i, j, k)
+        e = ti.Vector([ti.static(int(c == 0)), ti.static(int(c == 1)), ti.static(int(c == 2))])
+        hi = get(f0, f1, f2, lay, ctx, c, i + e[0], j + e[1], k + e[2])
+        q2 += 0.5 * (lo * lo + hi * hi)
+    ss = 0.0
     off = 0.0
-    for pair in ti.static(range(3)):
-        # the pair (a, b) = (0, 1), (0, 2), (1, 2); its four edges around the cell
-        a, b = ti.static((0, 0, 1)[pair], (1, 2, 2)[pair])
-        for corner in range(4):
-            o = ti.Vector([i, j, k])
-            o[a] += corner // 2
-            o[b] += corner % 2
-            ea = ti.Vector([ti.static(int(a == 0)), ti.static(int(a == 1)), ti.static(int(a == 2))])
-            eb = ti.Vector([ti.static(int(b == 0)), ti.static(int(b == 1)), ti.static(int(b == 2))])
-            ma, mb = o - ea, o - eb
-            # ∂u_a/∂x_b + ∂u_b/∂x_a at the edge through the corner o
-            sab = 0.5 * ((get(f0, f1, f2, lay, ctx, a, o[0], o[1], o[2])
-                          - get(f0, f1, f2, lay, ctx, a, mb[0], mb[1], mb[2]))
-                         + (get(f0, f1, f2, lay, ctx, b, o[0], o[1], o[2])
-                            - get(f0, f1, f2, lay, ctx, b, ma[0], ma[1], ma[2]))) * inv
-            off += 0.25 * sab * sab
-    return uc.dot(uc), 2.0 * (ss + 2.0 * off)
+    if strain != 0:
+        d0 = (get(f0, f1, f2, lay, ctx, 0, i + 1, j, k) - get(f0, f1, f2, lay, ctx, 0, i, j, k)) * inv
+        d1 = (get(f0, f1, f2, lay, ctx, 1, i, j + 1, k) - get(f0, f1, f2, lay, ctx, 1, i, j, k)) * inv
+        d2 = (get(f0, f1, f2, lay, ctx, 2, i, j, k + 1) - get(f0, f1, f2, lay, ctx, 2, i, j, k)) * inv
+        ss = d0 * d0 + d1 * d1 + d2 * d2
+        for pair in ti.static(range(3)):
+            # the pair (a, b) = (0, 1), (0, 2), (1, 2); its four edges around the cell
+            a, b = ti.static((0, 0, 1)[pair], (1, 2, 2)[pair])
+            for corner in range(4):
+                o = ti.Vector([i, j, k])
+                o[a] += corner // 2
+                o[b] += corner % 2
+                ea = ti.Vector([ti.static(int(a == 0)), ti.static(int(a == 1)), ti.static(int(a == 2))])
+                eb = ti.Vector([ti.static(int(b == 0)), ti.static(int(b == 1)), ti.static(int(b == 2))])
+                ma, mb = o - ea, o - eb
+                # ∂u_a/∂x_b + ∂u_b/∂x_a at the edge through the corner o
+                sab = 0.5 * ((get(f0, f1, f2, lay, ctx, a, o[0], o[1], o[2])
+                              - get(f0, f1, f2, lay, ctx, a, mb[0], mb[1], mb[2]))
+                             + (get(f0, f1, f2, lay, ctx, b, o[0], o[1], o[2])
+                                - get(f0, f1, f2, lay, ctx, b, ma[0], ma[1], ma[2]))) * inv
+                off += 0.25 * sab * sab
+    return q2, 2.0 * (ss + 2.0 * off)
 
 
 @ti.kernel
 def grid_energy(u: ti.template(), v: ti.template(), w: ti.template(), h: ti.f64,
                 origin: nd, periodic: nd, rho: ti.f64, mu: ti.f64, X: nd, lat: nd, dor: nd,
-                a: nd, b: nd, S: ti.i32, box: nd, partial: nd):
+                a: nd, b: nd, S: ti.i32, box: nd, strain: ti.i32, partial: nd):
     """partial[i, :] = (e_out, Φ_out, e_all, Φ_all) over the cells of plane i (J, W)."""
     nx, ny, nz = ti.static(u.shape[0] - 1, u.shape[1], u.shape[2])
     for i in range(nx):
@@ -193,7 +199,7 @@ def grid_energy(u: ti.template(), v: ti.template(), w: ti.template(), h: ti.f64,
         acc = ti.Vector([0.0, 0.0, 0.0, 0.0])
         vol = h * h * h
         for j, k in ti.ndrange(ny, nz):
-            uu, ss = cell_terms(grid_face, u, v, w, periodic, ctx, i, j, k, h)
+            uu, ss = cell_terms(grid_face, u, v, w, periodic, ctx, i, j, k, h, strain)
             e = 0.5 * rho * uu * vol
             phi = mu * ss * vol
             c = ti.Vector([origin[0] + (i + 0.5) * h, origin[1] + (j + 0.5) * h,
@@ -208,7 +214,7 @@ def grid_energy(u: ti.template(), v: ti.template(), w: ti.template(), h: ti.f64,
 def block_energy(u0: nd, u1: nd, u2: nd, lay: nd, mask: nd, blocks: nd, nb: ti.i32,
                  B: ti.i32, g: ti.i32, h: ti.f64, origin: nd, cells: nd, periodic: nd,
                  rho: ti.f64, mu: ti.f64, X: nd, lat: nd, dor: nd, a: nd, b: nd,
-                 S: ti.i32, box: nd, partial: nd):
+                 S: ti.i32, box: nd, strain: ti.i32, partial: nd):
     """partial[s, :] = (e_out, Φ_out, e_all, Φ_all) over block s's interior cells where
     ``mask`` ≠ 0 (the level's valid cells: not covered by a finer level). Ghost faces must be
     filled (`AMRFlow.synchronise_velocity`)."""
@@ -221,7 +227,7 @@ def block_energy(u0: nd, u1: nd, u2: nd, lay: nd, mask: nd, blocks: nd, nb: ti.i
         for i0, j0, k0 in ti.ndrange(B, B, B):
             i, j, k = i0 + g, j0 + g, k0 + g
             if mask[((s * n + i) * n + j) * n + k] != 0:
-                uu, ss = cell_terms(block_face, u0, u1, u2, lay, ctx, i, j, k, h)
+                uu, ss = cell_terms(block_face, u0, u1, u2, lay, ctx, i, j, k, h, strain)
                 e = 0.5 * rho * uu * vol
                 phi = mu * ss * vol
                 c = ti.Vector([origin[0] + (ctx[1] + i + 0.5) * h,

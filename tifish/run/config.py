@@ -45,6 +45,11 @@ class Preset:
     pressure_tolerance: relative residual of the pressure solve.
     checkpoint_every: wall-clock seconds between checkpoints.
     duration: simulate only the first `duration` seconds of the sequence (None: all of it).
+    energy_budget: also record what each part of every time step does to the fluid's
+    kinetic energy (`tifish.flow.energy.StepEnergy`: results ``flow/predictor_energy``,
+    ``flow/forcing_energy``, ``flow/projection_energy``, cumulative J), which splits the
+    power balance into the resolved viscous dissipation and the scheme's own; four more
+    energy sums per step.
     """
 
     name: str
@@ -67,6 +72,7 @@ class Preset:
     vorticity_thresholds: tuple[float, ...] = ()
     checkpoint_every: float = 120.0
     duration: float | None = None
+    energy_budget: bool = False
 
     def cell_size(self, length: float) -> float:
         """Finest cell size h (m) for a body of length ``length`` (m)."""

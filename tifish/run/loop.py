@@ -26,7 +26,7 @@ DIVERGENCE_SPEED_FACTOR = 100.0
 
 FRAME_KEYS = ("force", "pressure_force", "viscous_force", "total_force", "total_torque",
               "ib_force", "ib_torque", "max_divergence", "slip", "layer_momentum",
-              "layer_angular_momentum", "ib_load", "fluid_energy")
+              "layer_angular_momentum", "ib_load", "fluid_energy", "step_energy")
 
 #: Entries of a capture besides the solver's (tagged ``"<tag>:solver...."``), always present.
 RUN_ENTRIES = tuple(f"frames/{k}" for k in FRAME_KEYS) + (
@@ -63,6 +63,10 @@ class FlowRun:
 
         self.ib_load = IBLoad(cloud.station, kin.s, cfg.density)
         self.solver.forcings = [self._forcing(self.body)]
+        from tifish.flow.energy import StepEnergy
+
+        self.step_energy = StepEnergy() if cfg.energy_budget else None
+        self.solver.monitor = self.step_energy
         self.stress = SkinStress(self._stress_source(), self.stress_kinematics(),
                                  offset=cfg.skin_offset * h,
                                  momentum_flux=cfg.layer_correction, density=cfg.density,
@@ -170,6 +174,8 @@ class FlowRun:
         self.frames["max_divergence"].append(float(self.solver.max_divergence()))
         self.frames["slip"].append(float(self.body.slip))
         self.frames["fluid_energy"].append(self._fluid_energy(t))
+        self.frames["step_energy"].append(np.full(3, np.nan) if self.step_energy is None
+                                          else self.step_energy.totals())
 
     def _fluid_energy(self, t: float) -> np.ndarray:
         """(kinetic energy J and dissipation W of the fluid outside the body, the same of the
@@ -226,6 +232,11 @@ class FlowRun:
         self.body.force = arrays["body/force"].copy()
         self.body.torque = arrays["body/torque"].copy()
         self.body.slip = float(meta["slip"])
+        if self.step_energy is not None:
+            # checkpoints are taken at output times: the sums are the last frame's
+            last = self.frames["step_energy"][-1] if n else np.zeros(3)
+            (self.step_energy.predictor, self.step_energy.forcing,
+             self.step_energy.projection) = (float(x) for x in last)
         self.time = float(meta["time"])
         self.solver.time = self.time
         self.steps = int(meta["steps"])
@@ -279,6 +290,10 @@ class FlowRun:
         for col, key in enumerate(("kinetic_energy", "dissipation", "kinetic_energy_box",
                                    "dissipation_box")):
             data[f"flow/{key}"] = energy[:, col]
+        if self.step_energy is not None:
+            split = np.asarray(self.frames["step_energy"], float).reshape(-1, 3)
+            for col, key in enumerate(("predictor", "forcing", "projection")):
+                data[f"flow/{key}_energy"] = split[:, col]
         data["grid/cells"] = np.full((n, 1), int(np.prod(self.domain.shape)))
         return data
 

@@ -33,8 +33,9 @@ from tifish.run.config import Preset, load_preset
 
 
 #: Layout of a checkpoint's entries (`tifish.run.snapshot`, `FlowRun.capture`); 1 had no entry for
-#: what is None before the first step. A checkpoint of another format is refused.
-CHECKPOINT_FORMAT = 2
+#: what is None before the first step, 2 no fluid energy per frame. A checkpoint of another
+#: format is refused.
+CHECKPOINT_FORMAT = 3
 
 
 #: Preset fields that do not change the numbers: a run resumed with another value is the same run.

@@ -104,7 +104,7 @@ def run(preset: str = "quick") -> dict:
         runtime.init(quiet=True)
     p = PRESETS[preset]
     cfg = load_preset("ci", cells_per_length=p["cells_per_length"], margin=p["margin"],
-                      output_interval=2.5e-4, checkpoint_every=1e9)
+                      output_interval=2.5e-4, checkpoint_every=1e9, energy_budget=True)
     start = time.perf_counter()
     free = FreeFlowRun(BodyKinematics(steady_swimmer(frequency=FREQUENCY, cycles=p["cycles"])),
                        cfg)
@@ -136,11 +136,12 @@ def run(preset: str = "quick") -> dict:
         metrics[f"M_peak_{name}"] = reference_metrics(other)["M_peak"]
         for key, value in balance_errors(other, kin).items():
             metrics[f"{key}_{name}"] = value
-    from tifish.validate.larva_refined import power_balance_metrics
+    from tifish.flow.energy import balance_metrics
 
-    metrics["power_balance_err"] = power_balance_metrics(res_again).get("power_balance_err")
-    metrics["power_balance_err_free_run"] = power_balance_metrics(res_free).get(
-        "power_balance_err")
+    for name, res in (("", res_again), ("_free_run", res_free)):
+        b = balance_metrics(res)
+        metrics[f"power_balance_err{name}"] = b.get("power_balance_err")
+        metrics[f"scheme_share{name}"] = b.get("scheme_share")
     metrics["M_wave_speed_over_curvature_wave_speed"] = \
         ref_again["M_wave_speed_over_curvature_wave_speed"]
     sel = last_beat(res_again["time"])

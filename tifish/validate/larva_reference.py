@@ -92,7 +92,8 @@ def run(preset: str = "quick") -> dict:
             out = os.path.join(tmp, f"r{cells:g}.h5")
             simulate(seq_path, out, preset="ci", arch="auto", quiet=True,
                      overrides={"cells_per_length": cells, "margin": p["margin"],
-                                "output_interval": 2.5e-4, "checkpoint_every": 1e9})
+                                "output_interval": 2.5e-4, "checkpoint_every": 1e9,
+                                "energy_budget": True})
             runs.append(read_results(out))
     coarse, mid, fine = (r["beam/M"] for r in runs)
     metrics = reference_metrics(runs[-1])
@@ -100,10 +101,11 @@ def run(preset: str = "quick") -> dict:
     metrics["cells_per_length"] = list(p["cells"])
     metrics["cells_finest"] = int(runs[-1]["grid/cells"][0].sum())
     metrics["M_peak_per_run"] = [reference_metrics(r)["M_peak"] for r in runs]
-    from tifish.validate.larva_refined import power_balance_metrics
+    from tifish.flow.energy import balance_metrics
 
-    metrics["power_balance_err_per_run"] = [power_balance_metrics(r).get("power_balance_err")
-                                            for r in runs]
+    balance = [balance_metrics(r) for r in runs]
+    metrics["power_balance_err_per_run"] = [b.get("power_balance_err") for b in balance]
+    metrics["scheme_share_per_run"] = [b.get("scheme_share") for b in balance]
     reference = {"peak_M_s_over_L": [0.3, 0.55], "M_wave_speed_over_curvature_wave_speed": ">= 1.5 (paper 2.15)",
                  "fluid_power_peak_s_over_L": "near 1 (tail tip)", "convergence_ratio": "< 1"}
     passed = (0.3 <= metrics["peak_M_s_over_L"] <= 0.55

@@ -39,6 +39,7 @@ import time
 
 import numpy as np
 
+from tifish.flow.energy import balance_metrics
 from tifish.validate.larva_reference import FREQUENCY, beam_under, reference_metrics
 
 PRESETS = {
@@ -63,19 +64,6 @@ def convergence(M1: float, M2: float, M3: float) -> dict:
             "finest_rel_diff": abs(M2 - M3) / abs(M3)}
 
 
-def power_balance_metrics(res) -> dict:
-    """``power_balance_err`` over the run (`tifish.flow.energy.results_power_balance`: the
-    body's work ∫∫ P_fluid ds dt against the fluid's kinetic energy change and dissipation
-    outside the body) with its three parts (J); empty for results without the energy."""
-    from tifish.flow.energy import results_power_balance
-
-    pb = results_power_balance(res)
-    if pb is None:
-        return {}
-    return {"power_balance_err": pb.error, "body_work": pb.work,
-            "fluid_kinetic_change": pb.kinetic_change, "fluid_dissipated": pb.dissipated}
-
-
 def beat_metrics(res, kin=None) -> dict:
     """Per-run metrics over the last tail beat (module docstring); with the kinematics
     ``kin`` also the peak moments of the traction alone and of the immersed boundary's load."""
@@ -98,7 +86,7 @@ def beat_metrics(res, kin=None) -> dict:
             "tail_power_share": float(np.trapezoid(per_length[tail], s[tail]) / total)
             if total != 0 else float("nan"),
             "cells_per_level": [int(c) for c in res["grid/cells"][-1]],
-            **power_balance_metrics(res)} | (
+            **balance_metrics(res)} | (
         {} if kin is None else {
             "peak_M_traction": peak_moment(
                 kin, res, res["fluid/pressure_force"] + res["fluid/viscous_force"]),
@@ -129,7 +117,7 @@ def run(preset: str = "quick") -> dict:
             simulate(seq_path, out, preset="refined", arch="auto", quiet=True,
                      overrides={"cells_per_length": cells, "levels": levels,
                                 "vorticity_thresholds": list(thresholds),
-                                "checkpoint_every": 1e9})
+                                "checkpoint_every": 1e9, "energy_budget": True})
             res = read_results(out)
             if keep:
                 os.makedirs(keep, exist_ok=True)
