@@ -41,3 +41,28 @@ def test_bad_blocks_rejected():
         LevelLayout(0.1, (16, 16, 16), 8, 2, np.array([[0, 0, 0], [0, 0, 0]]), (True,) * 3)
     with pytest.raises(ValueError):
         LevelLayout(0.1, (16, 16, 16), 8, 2, np.array([[2, 0, 0]]), (True,) * 3)
+
+
+def test_dense_lookup_and_binary_search_agree(monkeypatch):
+    """The dense look-up copy answers as the sorted keys do (in, out of the level, outside
+    the box on every side), and a box too big for it falls back to the search."""
+    import numpy as np
+
+    from tifish.amr import layout as L
+
+    rng = np.random.default_rng(1)
+    cells = (64, 48, 40)
+    nb = np.array(cells) // 8
+    blocks = np.unique(rng.integers(0, nb, size=(60, 3)), axis=0)
+    q = rng.integers(-2, nb.max() + 2, size=(5000, 3))
+    fast = L.LevelLayout(0.1, cells, 8, 2, blocks, (False,) * 3)
+    assert fast.lookup_bytes() == 4 * int(np.prod(nb))
+    monkeypatch.setattr(L, "DENSE_LOOKUP_MAX", 10)
+    slow = L.LevelLayout(0.1, cells, 8, 2, blocks, (False,) * 3)
+    assert slow.lookup_bytes() == 0 and slow._lookup() is None
+    got, want = fast.slot_of_block(q), slow.slot_of_block(q)
+    # brute force: a dictionary of the blocks
+    table = {tuple(b): s for s, b in enumerate(slow.blocks)}
+    brute = np.array([table.get(tuple(b), -1) for b in q])
+    np.testing.assert_array_equal(got, brute)
+    np.testing.assert_array_equal(want, brute)

@@ -29,6 +29,13 @@ def real_array(a: np.ndarray, dtype):
     return out
 
 
+def zeros(size: int, dtype):
+    """A zeroed ``dtype`` ndarray of ``size`` values (a fill on the device, no host copy)."""
+    out = ti.ndarray(dtype, shape=(max(int(size), 1),))
+    out.fill(0)
+    return out
+
+
 class DeviceGhosts:
     """A `GhostTable` on the device; ``empty`` when it has no rows. Single-entry rows of the
     level itself go to a copy table unless ``split`` is False (then ``rows`` ... hold every
@@ -81,9 +88,7 @@ class DeviceReflux:
 
 def level_array(layout: LevelLayout, dtype):
     """A zeroed flat cell array of a level."""
-    a = ti.ndarray(dtype, shape=(max(layout.size, 1),))
-    a.fill(0)
-    return a
+    return zeros(layout.size, dtype)
 
 
 class DeviceFluxRows:

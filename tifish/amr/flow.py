@@ -50,8 +50,8 @@ class LevelFlow:
 
     def __init__(self, layout, dtype):
         self.layout = layout
-        self.u = [device.real_array(np.zeros(face_size(layout, c)), dtype) for c in range(3)]
-        self.H = [[device.real_array(np.zeros(face_size(layout, c)), dtype) for _ in range(2)]
+        self.u = [device.zeros(face_size(layout, c), dtype) for c in range(3)]
+        self.H = [[device.zeros(face_size(layout, c), dtype) for _ in range(2)]
                   for c in range(3)]
         n = layout.n
         rows = [(n ** 3, n * n, n, 1)] + [face_strides(layout, c) for c in range(3)]

@@ -12,7 +12,11 @@ indices run over the whole box at this level's spacing: ``cells = (Nx, Ny, Nz)``
 
 The index from block coordinates to slots is a sorted array of linear block keys (8 bytes per
 active block, looked up with a binary search, vectorised): small at any resolution, where a
-dense index would hold one entry per block of the whole box (see `index_bytes`). Kernels never
+dense index would hold one entry per block of the whole box (see `index_bytes`). The host
+builds ghost and transfer tables with millions of look-ups per regrid, so where the box has
+at most `DENSE_LOOKUP_MAX` blocks a dense int32 copy of the index (4 bytes per block of the
+box: 1.6 MB at ℓ/128 over the `refined` box, 12 MB at the paper's 15.1 µm) is built on the
+first look-up and answers them 8 times faster (`lookup_bytes`). Kernels never
 search: every neighbour relation they need is resolved into flat indices on the host when the
 level is built (ghost tables, transfers), so the inner loops stay dense.
 """
@@ -21,6 +25,10 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+
+
+#: Blocks of the box up to which `LevelLayout` keeps a dense look-up table (64 MB of int32).
+DENSE_LOOKUP_MAX = 1 << 24
 
 
 @dataclass
@@ -35,6 +43,7 @@ class LevelLayout:
     blocks: np.ndarray
     periodic: tuple[bool, bool, bool]
     keys: np.ndarray = field(init=False, repr=False)
+    _dense: np.ndarray | None = field(init=False, repr=False, compare=False, default=None)
 
     def __post_init__(self):
         if self.block % 2 or self.block < 2:
@@ -89,14 +98,35 @@ class LevelLayout:
         """Slots of block coordinates (…, 3); -1 where the block is not on this level."""
         b = np.asarray(b, dtype=np.int64)
         nb = self.block_counts
-        inside = np.all((b >= 0) & (b < nb), axis=-1)
-        key = self._key(np.where(inside[..., None], b, 0))
+        x, y, z = b[..., 0], b[..., 1], b[..., 2]
+        # one unsigned compare per axis: negative coordinates wrap to huge values
+        inside = ((x.astype(np.uint64) < nb[0]) & (y.astype(np.uint64) < nb[1])
+                  & (z.astype(np.uint64) < nb[2]))
+        if not len(self.keys):
+            return np.full(inside.shape, -1, dtype=np.int64)
+        key = np.where(inside, (x * nb[1] + y) * nb[2] + z, 0)
+        dense = self._lookup()
+        if dense is not None:
+            return np.where(inside, dense[key], -1).astype(np.int64)
         pos = np.searchsorted(self.keys, key)
-        pos = np.minimum(pos, max(len(self.keys) - 1, 0))
-        hit = inside & (len(self.keys) > 0)
-        if len(self.keys):
-            hit &= self.keys[pos] == key
-        return np.where(hit, pos, -1)
+        np.minimum(pos, len(self.keys) - 1, out=pos)
+        return np.where(inside & (self.keys[pos] == key), pos, -1)
+
+    def _lookup(self) -> np.ndarray | None:
+        """The dense slot table over the box's blocks, or None where it would be too big."""
+        if self._dense is None:
+            total = int(np.prod(self.block_counts))
+            if total > DENSE_LOOKUP_MAX:
+                return None
+            dense = np.full(total, -1, dtype=np.int32)
+            dense[self.keys] = np.arange(len(self.keys), dtype=np.int32)
+            self._dense = dense
+        return self._dense
+
+    def lookup_bytes(self) -> int:
+        """Memory of the dense look-up copy of the index (0 where the box is too big for it)."""
+        total = int(np.prod(self.block_counts))
+        return 4 * total if total <= DENSE_LOOKUP_MAX else 0
 
     def wrap(self, G: np.ndarray) -> np.ndarray:
         """Global cell indices (…, 3) mapped into the box: wrapped on periodic axes, mirrored

@@ -14,7 +14,7 @@ level, coarsest first, so each level's new blocks read their already rebuilt par
   (coarse faces under a finer level are the mean of the fine ones after every step), so
   nothing is lost: mass and the coarse fluxes are conserved.
 
-The time, step count, previous dt and history slot carry over; forcings are the caller's to
+The time, step count, previous dt, history slot and monitor carry over; forcings are the caller's to
 hook onto the new flow (their patches change with the finest level).
 """
 from __future__ import annotations
@@ -87,6 +87,7 @@ def regrid(flow, hierarchy: Hierarchy):
     new.step_count = flow.step_count
     new.dt_prev = flow.dt_prev
     new.profile = flow.profile
+    new.monitor = flow.monitor
     new.synchronised = False
     new.synchronise_velocity()
     return new

@@ -97,7 +97,6 @@ class AdaptiveFlowRun(RefinedFlowRun):
         self._adapted = True
 
     def _use(self, flow) -> None:
-        flow.monitor = getattr(self, "step_energy", None)
         self.solver = flow
         self.hier = flow.hier
 
