@@ -78,3 +78,19 @@ def test_a_resume_across_regrids_finishes_bit_for_bit(monkeypatch):
     assert sorted(a) == sorted(b) and "flow/forcing_energy" in a
     for key in a:
         np.testing.assert_array_equal(a[key], b[key], err_msg=key)
+
+
+def test_simulate_reports_the_regrid_time(tmp_path):
+    """An adaptive `simulate` returns and stores the wall seconds spent tagging, planning and
+    rebuilding (part of the loop's) and the number of rebuilds."""
+    from tifish.io.results import read_results
+    from tifish.io.sequence import write_sequence
+    from tifish.run.simulate import simulate
+
+    write_sequence(tmp_path / "seq.h5", _kin().seq)
+    over = dict(levels=2, refine_ratio=2, cells_per_length=20.0, margin=1.0, duration=0.001,
+                vorticity_thresholds=[50.0], precision="f64")
+    out = simulate(tmp_path / "seq.h5", preset="ci", arch="cpu", quiet=True, overrides=over)
+    assert 0.0 < out["regrid_s"] < out["wall_s"] and out["regrids"] >= 0
+    attrs = read_results(out["output"]).attrs
+    assert attrs["regrid_s"] == out["regrid_s"] and attrs["regrids"] == out["regrids"]

@@ -271,6 +271,10 @@ def simulate(sequence, output, preset, arch, precision, config_path, resume, qui
         return
     click.echo(f"wrote {out['output']}: {out['frames']} frames, {out['steps']} steps, "
                f"{out['cells']} cells, {out['wall_s']:.1f} s on {out['arch']}")
+    if "regrid_s" in out:
+        share = out["regrid_s"] / max(out["wall_s"], 1e-9)
+        click.echo(f"regridding: {out['regrids']} rebuilds, {out['regrid_s']:.1f} s "
+                   f"({100 * share:.1f} % of the wall time)")
     if "swum" in out:
         click.echo(f"wrote {out['swum']}: the swum motion (seq.h5)")
     if "flow" in out:

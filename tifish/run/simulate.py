@@ -219,6 +219,12 @@ def simulate(sequence_path: str | os.PathLike, output_path: str | os.PathLike | 
              "age_dpf": seq.age_dpf, "domain_origin": run.domain.origin.tolist(),
              "domain_shape": list(run.domain.shape), "cell_size": run.domain.h, "steps": run.steps}
     summary = {}
+    adapt = getattr(run, "adapt", None)
+    if adapt is not None:
+        # wall seconds of tagging, planning and rebuilding in this process (a resumed run:
+        # since the resume), beside the loop's wall_s
+        attrs["regrid_s"] = summary["regrid_s"] = float(adapt.wall)
+        attrs["regrids"] = summary["regrids"] = int(adapt.regrids)
     if free:
         from tifish.io.sequence import write_sequence
 

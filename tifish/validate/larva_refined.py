@@ -12,7 +12,8 @@ Metrics per run (over its last tail beat, as `larva-reference`): ``peak_M``,
 ``peak_M_s_over_L``, ``wave_speed_ratio`` (M over κ), ``fluid_power_mean`` (beat mean of
 ∫ P_fluid ds, W), ``kinetic_power_rms``, ``beam_residual_rms``, ``tail_power_share`` (share
 of the beat-mean fluid power from the last 5 % of the body), active cells per level, wall
-time, regrids; across runs ``convergence_ratio`` = |M₂ − M₃| / |M₁ − M₂| on peak |M| (first
+time, regrids and ``regrid_share`` (tagging, planning and rebuilding over the run's wall
+time); across runs ``convergence_ratio`` = |M₂ − M₃| / |M₁ − M₂| on peak |M| (first
 order gives 0.5, second 0.25), ``finest_rel_diff`` = |M₂ − M₃| / M₃ and ``field_rel_diff``
 (the L2 difference of M(s, t) between the two finest runs over the last beat, relative to
 the finest's norm). The loads are the force on the body (`Preset.layer_correction`: the
@@ -27,8 +28,14 @@ Measured (quick, 2676 s here): body load 1.141e-8 / 8.05e-9 / 6.88e-9 N m, conve
 (0.79, 0.142); immersed boundary 10.31 / 8.13 / 6.61e-9 (0.69, 0.229). The two measures of
 the force on the body agree to 11 / 1 / 4 %, and both fall by 20–30 % per halving of the
 cell: the flow's force itself is not yet converged at ℓ/128 (about order 0.5 here). ``TIFISH_KEEP_RESULTS`` = a folder keeps
-each run's results.h5 there. The issue's power balance (fluid energy budget against the body's
-power) is not computed here (not built).
+each run's results.h5 there.
+
+``power_balance_err`` per run (`tifish.flow.energy.balance_metrics`: the body's work against
+the fluid's kinetic energy change and dissipation outside the body; the pass needs ≤ 0.05 at
+the finest) with the runs' energy split (``forcing_work``, ``scheme_dissipated``,
+``scheme_share``: `Preset.energy_budget` is on). Measured (quick, 2800 s): 0.49 / 0.30 / 0.18;
+the fluid's budget 19.6 / 19.5 / 19.5 nJ while the body's work falls to it at first order
+(38.5 / 28.0 / 23.8 nJ).
 """
 from __future__ import annotations
 
@@ -114,17 +121,18 @@ def run(preset: str = "quick") -> dict:
             levels, thresholds = LEVELS[cells]
             out = os.path.join(tmp, f"r{cells:g}.h5")
             t0 = time.perf_counter()
-            simulate(seq_path, out, preset="refined", arch="auto", quiet=True,
-                     overrides={"cells_per_length": cells, "levels": levels,
-                                "vorticity_thresholds": list(thresholds),
-                                "checkpoint_every": 1e9, "energy_budget": True})
+            done = simulate(seq_path, out, preset="refined", arch="auto", quiet=True,
+                            overrides={"cells_per_length": cells, "levels": levels,
+                                       "vorticity_thresholds": list(thresholds),
+                                       "checkpoint_every": 1e9, "energy_budget": True})
             res = read_results(out)
             if keep:
                 os.makedirs(keep, exist_ok=True)
                 shutil.copyfile(out, os.path.join(keep, f"larva_refined_{cells:g}.h5"))
             m = beat_metrics(res, kin)
             m.update({"cells_per_length": cells, "levels": levels,
-                      "wall_s": time.perf_counter() - t0})
+                      "wall_s": time.perf_counter() - t0, "regrids": done.get("regrids"),
+                      "regrid_share": done.get("regrid_s", 0.0) / max(done["wall_s"], 1e-9)})
             runs.append(res)
             per_run.append(m)
     M1, M2, M3 = (m["peak_M"] for m in per_run)
