@@ -97,6 +97,8 @@ class AdaptiveFlowRun(RefinedFlowRun):
         self._adapted = True
 
     def _use(self, flow) -> None:
+        # the energy monitor follows the flow (a regrid hands it on; a restore builds anew)
+        flow.monitor = getattr(self, "step_energy", None)
         self.solver = flow
         self.hier = flow.hier
 
