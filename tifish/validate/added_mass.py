@@ -67,8 +67,9 @@ def fit_coefficients(t: np.ndarray, force: np.ndarray, window: float) -> tuple[f
     return float(cv), float(ca)
 
 
-def oscillating_sphere(d_over_h: int, periods: int) -> dict:
-    """One run at D/h = d_over_h over ``periods`` periods: the fitted coefficients and figures."""
+def oscillating_sphere(d_over_h: int, periods: int, retraction: float | None = None) -> dict:
+    """One run at D/h = d_over_h over ``periods`` periods: the fitted coefficients and figures.
+    retraction: the cloud's, in cells (default `tifish.flow.ib.RETRACTION`)."""
     import tifish
     from tifish.body.sphere import sphere_cloud
     from tifish.flow.boundary import Boundary
@@ -83,7 +84,8 @@ def oscillating_sphere(d_over_h: int, periods: int) -> dict:
     n = 8 * int(math.ceil(BOX / h / 8))
     grid = Grid((n, n, n), h, (-0.5 * n * h,) * 3)
     solver = FlowSolver(grid, RHO, RHO * NU, Boundary.closed_box(slip=True), tolerance=1e-4)
-    pos0, vol = sphere_cloud(R, 0.75 * h, retraction=RETRACTION * h)
+    pos0, vol = sphere_cloud(R, 0.75 * h, retraction=(RETRACTION if retraction is None
+                                                      else retraction) * h)
 
     def motion(t: float):
         x = AMPLITUDE * (1.0 - math.cos(OMEGA * t))
