@@ -1,0 +1,64 @@
+"""`tifish bench regrid`: the share of the larva's refined run spent regridding, in mid-swim.
+
+The bundled demo sequence (`demos/steady_3dpf.h5`, or the steady swimmer made afresh) cut to
+start at 20 ms, when the body swims at full amplitude (the first 10 ms are a ramp, where the
+body is slow and regrids are rare), then ``duration`` of `simulate --preset refined` from
+fluid at rest on the adaptive hierarchy (ℓ/128, three levels; quick: ℓ/64, two levels, 2 ms).
+Figures: ``regrid_share`` (tagging, planning, rebuilding and moving the body's box over the
+loop's wall time), the three parts' shares, rebuilds, plans, steps, seconds per step and the
+mean active cells per level. Issue 15 asks regrid_share ≤ 0.1. Measured here (full, 2–3
+processes on the two cores): 0.123 and 0.148, 5 rebuilds in 325 steps. The quick variant checks
+the plumbing (ℓ/64 rebuilds rarely in 2 ms: 0 rebuilds, 4 plans, share 0.004, 130 s).
+"""
+from __future__ import annotations
+
+import dataclasses
+import os
+import time
+
+import numpy as np
+
+START = 0.02        # s into the sequence
+
+
+def _sequence():
+    from tifish.io.sequence import read_sequence
+    from tifish.synth.steady import steady_swimmer
+
+    demo = os.path.join(os.path.dirname(__file__), "..", "..", "demos", "steady_3dpf.h5")
+    seq = read_sequence(demo) if os.path.exists(demo) else steady_swimmer(cycles=3.0)
+    keep = seq.time >= START - 1e-9
+    return dataclasses.replace(seq, time=seq.time[keep], head_position=seq.head_position[keep],
+                               head_rotation=seq.head_rotation[keep],
+                               curvature=seq.curvature[keep])
+
+
+def run(quick: bool = False) -> dict:
+    from tifish.body.kinematics import BodyKinematics
+    from tifish.run import runtime
+    from tifish.run.adaptive_loop import AdaptiveFlowRun
+    from tifish.run.config import load_preset
+
+    if runtime.current() is None:
+        runtime.init(quiet=True)
+    over = (dict(cells_per_length=64.0, levels=2, vorticity_thresholds=(25.0,), duration=0.002)
+            if quick else dict(duration=0.004))
+    run_ = AdaptiveFlowRun(BodyKinematics(_sequence()), load_preset("refined", **over))
+    run_.advance_to_next_output()            # the first hierarchy, built before any step
+    adapt = run_.adapt
+    for k in adapt.timings:
+        adapt.timings[k] = 0.0
+    wall0, rebuilds0, plans0, steps0 = adapt.wall, adapt.regrids, len(adapt.history), run_.steps
+    cells = []
+    start = time.perf_counter()
+    while not run_.finished:
+        run_.advance_to_next_output()
+        cells.append(run_.hier.active_cells_per_level())
+    wall = time.perf_counter() - start
+    steps = run_.steps - steps0
+    return {"regrid_share": (adapt.wall - wall0) / wall,
+            "shares": {k: v / wall for k, v in adapt.timings.items()},
+            "rebuilds": adapt.regrids - rebuilds0, "plans": len(adapt.history) - plans0,
+            "steps": steps, "s_per_step": wall / max(steps, 1), "wall_s": wall,
+            "mean_cells_per_level": np.mean(cells, axis=0).round().astype(int).tolist(),
+            "cells_per_length": run_.cfg.cells_per_length, "levels": run_.cfg.levels}
