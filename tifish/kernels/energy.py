@@ -115,11 +115,12 @@ def image(i, n, periodic):
 
 
 # --- face readers: get(f0, f1, f2, lay, ctx, c, i, j, k) -> component c's face (f64) ------
+# The component c is a runtime value, so `cell_terms` walks components, pairs and edges in
+# runtime loops and inlines each reader a few times only (the kernels' compile time).
 @ti.func
 def grid_face(f0: ti.template(), f1: ti.template(), f2: ti.template(), lay: ti.template(),
-              ctx, c: ti.template(), i, j, k):
+              ctx, c, i, j, k):
     """Uniform grid (tifish.flow.grid): ctx = (nx, ny, nz, periodic x, y, z)."""
-    f = ti.static((f0, f1, f2)[c])
     idx = ti.Vector([i, j, k])
     sign = 1.0
     for a in ti.static(range(3)):
@@ -127,16 +128,22 @@ def grid_face(f0: ti.template(), f1: ti.template(), f2: ti.template(), lay: ti.t
             q, sg = image(idx[a], ctx[a], ctx[3 + a] != 0)
             idx[a] = q
             sign *= sg
-    return sign * ti.cast(f[idx[0], idx[1], idx[2]], ti.f64)
+    v = 0.0
+    if c == 0:
+        v = ti.cast(f0[idx[0], idx[1], idx[2]], ti.f64)
+    elif c == 1:
+        v = ti.cast(f1[idx[0], idx[1], idx[2]], ti.f64)
+    else:
+        v = ti.cast(f2[idx[0], idx[1], idx[2]], ti.f64)
+    return sign * v
 
 
 @ti.func
 def block_face(f0: ti.template(), f1: ti.template(), f2: ti.template(), lay: ti.template(),
-               ctx, c: ti.template(), i, j, k):
+               ctx, c, i, j, k):
     """A hierarchy's level (ghosted local indices; ghosts filled): ctx = (block slot, global
     cell index of local index 0 along x, y, z, the level's cells along x, y, z, periodic
     x, y, z). Beyond a wall the no-slip image of the first interior face."""
-    f = ti.static((f0, f1, f2)[c])
     idx = ti.Vector([i, j, k])
     sign = 1.0
     for a in ti.static(range(3)):
@@ -146,8 +153,16 @@ def block_face(f0: ti.template(), f1: ti.template(), f2: ti.template(), lay: ti.
             if sg < 0.0:
                 idx[a] = q - ctx[1 + a]
                 sign *= sg
-    return sign * ti.cast(f[ctx[0] * lay[1 + c, 0] + idx[0] * lay[1 + c, 1]
-                            + idx[1] * lay[1 + c, 2] + idx[2] * lay[1 + c, 3]], ti.f64)
+    at = (ctx[0] * lay[1 + c, 0] + idx[0] * lay[1 + c, 1] + idx[1] * lay[1 + c, 2]
+          + idx[2] * lay[1 + c, 3])
+    v = 0.0
+    if c == 0:
+        v = ti.cast(f0[at], ti.f64)
+    elif c == 1:
+        v = ti.cast(f1[at], ti.f64)
+    else:
+        v = ti.cast(f2[at], ti.f64)
+    return sign * v
 
 
 @ti.func
@@ -157,27 +172,23 @@ def cell_terms(get: ti.template(), f0: ti.template(), f1: ti.template(), f2: ti.
     (0 otherwise)."""
     inv = 1.0 / h
     q2 = 0.0
-    for c in ti.static(range(3)):
+    ss = 0.0
+    for c in range(3):
+        e = ti.Vector([int(c == 0), int(c == 1), int(c == 2)])
         lo = get(f0, f1, f2, lay, ctx, c, i, j, k)
-        e = ti.Vector([ti.static(int(c == 0)), ti.static(int(c == 1)), ti.static(int(c == 2))])
         hi = get(f0, f1, f2, lay, ctx, c, i + e[0], j + e[1], k + e[2])
         q2 += 0.5 * (lo * lo + hi * hi)
-    ss = 0.0
+        ss += (hi - lo) * (hi - lo) * inv * inv
     off = 0.0
     if strain != 0:
-        d0 = (get(f0, f1, f2, lay, ctx, 0, i + 1, j, k) - get(f0, f1, f2, lay, ctx, 0, i, j, k)) * inv
-        d1 = (get(f0, f1, f2, lay, ctx, 1, i, j + 1, k) - get(f0, f1, f2, lay, ctx, 1, i, j, k)) * inv
-        d2 = (get(f0, f1, f2, lay, ctx, 2, i, j, k + 1) - get(f0, f1, f2, lay, ctx, 2, i, j, k)) * inv
-        ss = d0 * d0 + d1 * d1 + d2 * d2
-        for pair in ti.static(range(3)):
+        for pair in range(3):
             # the pair (a, b) = (0, 1), (0, 2), (1, 2); its four edges around the cell
-            a, b = ti.static((0, 0, 1)[pair], (1, 2, 2)[pair])
+            a = ti.select(pair == 2, 1, 0)
+            b = ti.select(pair == 0, 1, 2)
+            ea = ti.Vector([int(a == 0), int(a == 1), int(a == 2)])
+            eb = ti.Vector([int(b == 0), int(b == 1), int(b == 2)])
             for corner in range(4):
-                o = ti.Vector([i, j, k])
-                o[a] += corner // 2
-                o[b] += corner % 2
-                ea = ti.Vector([ti.static(int(a == 0)), ti.static(int(a == 1)), ti.static(int(a == 2))])
-                eb = ti.Vector([ti.static(int(b == 0)), ti.static(int(b == 1)), ti.static(int(b == 2))])
+                o = ti.Vector([i, j, k]) + (corner // 2) * ea + (corner % 2) * eb
                 ma, mb = o - ea, o - eb
                 # ∂u_a/∂x_b + ∂u_b/∂x_a at the edge through the corner o
                 sab = 0.5 * ((get(f0, f1, f2, lay, ctx, a, o[0], o[1], o[2])
@@ -185,7 +196,7 @@ def cell_terms(get: ti.template(), f0: ti.template(), f1: ti.template(), f2: ti.
                              + (get(f0, f1, f2, lay, ctx, b, o[0], o[1], o[2])
                                 - get(f0, f1, f2, lay, ctx, b, ma[0], ma[1], ma[2]))) * inv
                 off += 0.25 * sab * sab
-    return q2, 2.0 * (ss + 2.0 * off)
+    return q2, 2.0 * (ss * ti.select(strain != 0, 1.0, 0.0) + 2.0 * off)
 
 
 @ti.kernel
