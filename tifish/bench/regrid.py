@@ -7,7 +7,8 @@ fluid at rest on the adaptive hierarchy (ℓ/128, three levels; quick: ℓ/64, t
 Figures: ``regrid_share`` (tagging, planning, rebuilding and moving the body's box over the
 loop's wall time), the three parts' shares, rebuilds, plans, steps, seconds per step and the
 mean active cells per level. Issue 15 asks regrid_share ≤ 0.1. Measured here (full, 2–3
-processes on the two cores): 0.123 and 0.148, 5 rebuilds in 325 steps. The quick variant checks
+processes on the two cores): 0.123 and 0.148 before the dense block look-up, 0.101 after it
+(rebuild 0.087, plans 0.005, the body's box 0.009; 5 rebuilds, 29 plans in 325 steps, 640 s). The quick variant checks
 the plumbing (ℓ/64 rebuilds rarely in 2 ms: 0 rebuilds, 4 plans, share 0.004, 130 s).
 """
 from __future__ import annotations
