@@ -255,3 +255,22 @@ def test_balance_metrics_of_a_results_file():
     assert m["forcing_work"] == pytest.approx(1e-7)
     assert m["scheme_share"] == pytest.approx((9.1e-8 - 5e-8) / 1e-7)
     assert balance_metrics({"time": t}) == {}
+
+
+def test_box_kinetic_energy_is_the_face_sum_of_fluid_energy():
+    """The cheap box sum (the solver's face norm) equals `fluid_energy`'s cell sum, on a
+    periodic box and in a closed one."""
+    from tifish.flow.boundary import Boundary
+    from tifish.flow.energy import box_kinetic_energy
+    from tifish.flow.grid import Grid
+    from tifish.flow.solver import FlowSolver
+
+    s = _tgv_solver(16)
+    assert box_kinetic_energy(s) == pytest.approx(fluid_energy(s)[2], rel=1e-12)
+    g = Grid((8, 8, 8), 0.1)
+    c = FlowSolver(g, RHO, MU, Boundary.closed_box())
+    rng = np.random.default_rng(5)
+    u, v, w = (rng.standard_normal(g.face_shape(a)) for a in range(3))
+    g.set_velocity(u, v, w)
+    c.apply_boundary()                      # walls: zero normal faces
+    assert box_kinetic_energy(c) == pytest.approx(fluid_energy(c)[2], rel=1e-12)

@@ -78,7 +78,11 @@ def fluid_energy(solver, body: BodySections | None = None) -> np.ndarray:
 
 def box_kinetic_energy(solver) -> float:
     """The kinetic energy (J) of the whole box, as `fluid_energy`'s third column (cheaper:
-    no strain, no body)."""
+    no strain, no body; on a uniform grid the solver's own face sum, the same norm)."""
+    from tifish.amr.flow import AMRFlow
+
+    if not isinstance(solver, AMRFlow):
+        return float(solver.kinetic_energy())
     return float(_energy(solver, BodySections.none(), 0)[2])
 
 
