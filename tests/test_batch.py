@@ -200,7 +200,9 @@ def test_killed_worker_task_reruns_elsewhere(study):
         thread.start()
         killed = None
         checkpoint = checkpoint_path(out / "fish0.results.h5")
-        deadline = time.monotonic() + 150
+        # the workers compile every kernel cold first: on a shared 2-core machine under load
+        # that took more than 150 s once (the cold clean-clone run of this session)
+        deadline = time.monotonic() + 300
         while killed is None and time.monotonic() < deadline and thread.is_alive():
             if checkpoint.exists():
                 running = watcher.run(lambda dask_worker: (os.getpid(), [
