@@ -274,3 +274,36 @@ def test_box_kinetic_energy_is_the_face_sum_of_fluid_energy():
     g.set_velocity(u, v, w)
     c.apply_boundary()                      # walls: zero normal faces
     assert box_kinetic_energy(c) == pytest.approx(fluid_energy(c)[2], rel=1e-12)
+
+
+def test_step_energy_sums_once_per_step_what_it_summed_twice():
+    """The start of a step is the end of the last one: three sums a step, and the split
+    equals the one that sums four times (a monitor started afresh each step)."""
+    from tifish.flow import energy as E
+
+    calls = {"n": 0}
+    real = E.box_kinetic_energy
+
+    def counted(solver):
+        calls["n"] += 1
+        return real(solver)
+
+    s = _tgv_solver(16)
+    mon = E.StepEnergy()
+    s.monitor = mon
+    dt = 0.25 * (L / 16) / (2 * U)
+    try:
+        E.box_kinetic_energy = counted
+        for _ in range(5):
+            s.step(dt)
+    finally:
+        E.box_kinetic_energy = real
+    assert calls["n"] == 1 + 3 * 5
+    t = _tgv_solver(16)
+    fresh = np.zeros(3)
+    for _ in range(5):
+        m = E.StepEnergy()
+        t.monitor = m
+        t.step(dt)
+        fresh += m.totals()
+    np.testing.assert_allclose(mon.totals(), fresh, rtol=1e-12)

@@ -14,12 +14,10 @@ whole flow-and-stress chain, not of one part.
 """
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
-
-#: Columns of `fluid_energy`'s array (J, W, J, W).
-COLUMNS = ("kinetic_outside", "dissipation_outside", "kinetic", "dissipation")
 
 
 @dataclass
@@ -109,28 +107,48 @@ def _grid_energy(solver, body: BodySections, strain: int) -> np.ndarray:
     return partial.to_numpy().sum(axis=0)
 
 
-def _hierarchy_energy(flow, body: BodySections, strain: int) -> np.ndarray:
+#: Per flow (a hierarchy's `AMRFlow`): its levels' device tables and the no-body arrays,
+#: built once (the split sums the energy four times a step); gone with the flow.
+_TABLES: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+
+
+def _hierarchy_tables(flow) -> dict:
     import taichi as ti
 
     from tifish.amr.device import index_array, real_array
+
+    tables = _TABLES.get(flow)
+    if tables is None:
+        hier = flow.hier
+        tables = {"origin": real_array(hier.origin, ti.f64),
+                  "periodic": index_array(np.asarray(hier.periodic, dtype=np.int64)),
+                  "levels": [(index_array(lay.blocks),
+                              index_array(np.asarray(lay.cells, dtype=np.int64)))
+                             for lay in hier.levels],
+                  "partial": [ti.ndarray(ti.f64, shape=(max(lay.n_blocks, 1), 4))
+                              for lay in hier.levels],
+                  "none": BodySections.none().device()}
+        _TABLES[flow] = tables
+    return tables
+
+
+def _hierarchy_energy(flow, body: BodySections, strain: int) -> np.ndarray:
     from tifish.kernels import energy as KE
 
     flow.ensure_synchronised()
-    hier = flow.hier
-    dev = body.device()
-    origin = real_array(hier.origin, ti.f64)
-    periodic = index_array(np.asarray(hier.periodic, dtype=np.int64))
+    tables = _hierarchy_tables(flow)
+    dev = tables["none"] if body.n == 0 else body.device()
     mu = flow.nu * flow.density
     total = np.zeros(4)
-    for l, (lf, lay) in enumerate(zip(flow.levels, hier.levels)):
+    for l, (lf, lay) in enumerate(zip(flow.levels, flow.hier.levels)):
         if lay.n_blocks == 0:
             continue
-        partial = ti.ndarray(ti.f64, shape=(lay.n_blocks, 4))
-        KE.block_energy(*lf.u, lf.lay, flow.poisson.masks[l], index_array(lay.blocks),
-                        lay.n_blocks, lay.block, lay.ghost, lay.h, origin,
-                        index_array(np.asarray(lay.cells, dtype=np.int64)), periodic,
-                        flow.density, mu, *dev, strain, partial)
-        total += partial.to_numpy().sum(axis=0)
+        blocks, cells = tables["levels"][l]
+        partial = tables["partial"][l]
+        KE.block_energy(*lf.u, lf.lay, flow.poisson.masks[l], blocks, lay.n_blocks,
+                        lay.block, lay.ghost, lay.h, tables["origin"], cells,
+                        tables["periodic"], flow.density, mu, *dev, strain, partial)
+        total += partial.to_numpy()[:lay.n_blocks].sum(axis=0)
     return total
 
 
@@ -150,13 +168,18 @@ class StepEnergy:
         self.forcing = float(forcing)
         self.projection = float(projection)
         self._last = 0.0
+        self._after = None          # (weakref to the flow, its step count) `_last` is the end of
 
     def _mark(self, solver) -> float:
         e, self._last = self._last, box_kinetic_energy(solver)
         return self._last - e
 
     def before(self, solver) -> None:
-        self._mark(solver)
+        # the last step's end is this one's start, unless the flow changed in between (a
+        # regrid hands on a new flow, a restore starts without one)
+        if self._after is None or self._after[0]() is not solver or \
+                self._after[1] != solver.step_count:
+            self._mark(solver)
 
     def after_predict(self, solver) -> None:
         self.predictor += self._mark(solver)
@@ -166,6 +189,8 @@ class StepEnergy:
 
     def after(self, solver) -> None:
         self.projection += self._mark(solver)
+        # the solver counts the step after this call
+        self._after = (weakref.ref(solver), solver.step_count + 1)
 
     def totals(self) -> np.ndarray:
         """(predictor, forcing, projection) J."""
