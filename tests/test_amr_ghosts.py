@@ -4,8 +4,10 @@ evaluation of the host tables, no Taichi)."""
 import numpy as np
 import pytest
 
-from tifish.amr.face_ghosts import build_face_ghost_table, face_dims, face_flat, face_size
-from tifish.amr.ghosts import NestingError, build_ghost_table, normal_weights
+from tifish.amr.face_ghosts import (build_face_ghost_table, canonical_face, canonical_local,
+                                    face_dims, face_flat, face_size)
+from tifish.amr.ghosts import NestingError, build_ghost_table, concat_tables, normal_weights
+from tifish.amr.layout import LevelLayout
 from tifish.amr.hierarchy import Hierarchy
 
 
@@ -95,3 +97,39 @@ def test_improper_nesting_refused():
     Hierarchy.from_boxes((8, 8, 8), 1.0 / 8, [((0.0, 0.0, 0.0), (0.5, 0.5, 0.5)),
                                              ((0.0, 0.0, 0.0), (0.25, 0.25, 0.25))],
                          periodic=(False,) * 3)
+
+
+@pytest.mark.parametrize("periodic, block", [((True, True, True), 8), ((True, False, False), 8),
+                                             ((True, True, True), 2)])
+def test_canonical_local_equals_the_look_up_per_face(periodic, block):
+    """The canonical copy of every face slot of every block, found through the block
+    neighbours, is the one the per-face look-up finds (random blocks, periodic seams and
+    walls)."""
+    rng = np.random.default_rng(3)
+    blocks = np.asarray([b for b in np.ndindex(4, 3, 3) if rng.random() < 0.55])
+    lay = LevelLayout(0.1, tuple(int(c) * block for c in (4, 3, 3)), block, 2, blocks, periodic)
+    for axis in range(3):
+        d = face_dims(lay, axis)
+        loc = np.stack(np.meshgrid(*[np.arange(k) for k in d], indexing="ij"), -1).reshape(-1, 3)
+        slot = np.repeat(np.arange(lay.n_blocks), len(loc))
+        loc = np.tile(loc, (lay.n_blocks, 1))
+        F = lay.blocks[slot] * lay.block + loc - lay.ghost
+        want = canonical_face(lay, F, axis)
+        assert np.array_equal(canonical_local(lay, slot, loc, axis), want)
+        assert (want >= 0).any() and (want < 0).any()
+
+
+def test_all_ghosts_are_the_face_and_the_rest():
+    """The ``all`` table holds the rows of ``face`` and ``rest`` (each ghost once, same
+    entries), so it can be assembled from the two."""
+    h = _hier(4, n0=16)
+    crs, fine = h.levels
+    parts = [build_ghost_table(fine, crs, 4, k) for k in ("face", "rest")]
+    whole = build_ghost_table(fine, crs, 4, "all")
+    joined = concat_tables(*parts)
+    assert sorted(joined.rows) == sorted(whole.rows) and len(set(joined.rows)) == len(joined.rows)
+
+    def entries(t):
+        return {int(r): (tuple(t.src[t.ptr[i]:t.ptr[i + 1]]), tuple(t.weight[t.ptr[i]:t.ptr[i + 1]]),
+                         tuple(t.from_parent[t.ptr[i]:t.ptr[i + 1]])) for i, r in enumerate(t.rows)}
+    assert entries(joined) == entries(whole)

@@ -66,3 +66,27 @@ def test_dense_lookup_and_binary_search_agree(monkeypatch):
     brute = np.array([table.get(tuple(b), -1) for b in q])
     np.testing.assert_array_equal(got, brute)
     np.testing.assert_array_equal(want, brute)
+
+
+@pytest.mark.parametrize("periodic", [(True, False, True), (False, False, False)])
+def test_neighbour_slots_match_brute_force(periodic):
+    """Every block's 27 neighbour slots against a search of the block list (wrapped on the
+    periodic axes, -1 outside the box or off the level)."""
+    lay = _layout(periodic)
+    nbr = lay.neighbour_slots()
+    nb = lay.block_counts
+    for s, b in enumerate(lay.blocks):
+        for col, d in enumerate(np.ndindex(3, 3, 3)):
+            c = b + np.asarray(d) - 1
+            inside = True
+            for a in range(3):
+                if periodic[a]:
+                    c[a] %= nb[a]
+                elif not 0 <= c[a] < nb[a]:
+                    inside = False
+            want = -1
+            if inside:
+                hit = [t for t, bb in enumerate(lay.blocks) if np.all(bb == c)]
+                want = hit[0] if hit else -1
+            assert nbr[s, col] == want
+            assert lay.neighbour_column(np.asarray(d) - 1) == col

@@ -58,8 +58,8 @@ class DeviceGhosts:
         self.empty = t.n_rows == 0
         self.rows = index_array(t.rows[keep])
         self.ptr = index_array(np.concatenate([[0], np.cumsum(count[keep])]))
-        self.src = index_array(t.src[ent])
-        self.from_parent = index_array(t.from_parent[ent])
+        # the parent's entries coded -1 - index (`kernels.amr.ghost_fill`)
+        self.src = index_array(np.where(t.from_parent[ent] != 0, -1 - t.src[ent], t.src[ent]))
         self.weight = real_array(t.weight[ent], dtype)
 
     def fill(self, x, parent, parent_scale: float) -> None:
@@ -70,8 +70,7 @@ class DeviceGhosts:
         if self.n_copy:
             K.ghost_copy(x, self.copy_rows, self.copy_src, self.copy_weight)
         if self.n_rows:
-            K.ghost_fill(x, parent, self.rows, self.ptr, self.src, self.from_parent,
-                         self.weight, parent_scale)
+            K.ghost_fill(x, parent, self.rows, self.ptr, self.src, self.weight, parent_scale)
 
 
 class DeviceReflux:

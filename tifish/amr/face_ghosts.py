@@ -140,6 +140,27 @@ def canonical_face(level: LevelLayout, F: np.ndarray, axis: int) -> np.ndarray:
     return np.where(first >= 0, first, second)
 
 
+def canonical_local(level: LevelLayout, slot: np.ndarray, loc: np.ndarray, axis: int
+                    ) -> np.ndarray:
+    """`canonical_face` of the faces at ghosted local coordinates ``loc`` (m, 3) of blocks
+    ``slot`` (m,), found through the blocks' neighbours (`LevelLayout.neighbour_slots`)
+    instead of a look-up per face: the same indices."""
+    B, g = level.block, level.ghost
+    loc = np.asarray(loc, dtype=np.int64)
+    if g >= B:      # a face slot may lie two blocks away: look each one up
+        return canonical_face(level, level.blocks[slot] * B + loc - g, axis)
+    nbr = level.neighbour_slots()
+    d1 = np.floor_divide(loc - g, B)
+    s1 = nbr[slot, level.neighbour_column(d1)]
+    first = np.where(s1 >= 0, face_flat(level, np.maximum(s1, 0), loc - d1 * B, axis), -1)
+    below = loc.copy()
+    below[:, axis] -= 1
+    d2 = np.floor_divide(below - g, B)
+    s2 = nbr[slot, level.neighbour_column(d2)]
+    second = np.where(s2 >= 0, face_flat(level, np.maximum(s2, 0), loc - d2 * B, axis), -1)
+    return np.where(first >= 0, first, second)
+
+
 def own_mask(level: LevelLayout, axis: int) -> np.ndarray:
     """Bool over one block's ghosted face slots (face_dims order): the block's own faces."""
     g, B = level.ghost, level.block
@@ -201,12 +222,15 @@ def build_face_ghost_table(level: LevelLayout, parent: LevelLayout | None, ratio
     dst = face_flat(level, slot, loc, axis)
     if also is not None:
         need = np.tile(stencil_ghosts(level, axis)[pick] | upper[pick], nb)
-        need |= np.isin(dst, also)
+        if len(also):
+            wanted = np.zeros(face_size(level, axis), dtype=bool)
+            wanted[also] = True
+            need |= wanted[dst]
         slot, loc, F, dst = slot[need], loc[need], F[need], dst[need]
         upper_rows = np.tile(upper[pick], nb)[need]
     else:
         upper_rows = np.tile(upper[pick], nb)
-    src = canonical_face(level, F, axis)
+    src = canonical_local(level, slot, loc, axis)
     is_upper = upper_rows
     # an upper own face is its own canonical copy when no block lies above it
     keep = ~(is_upper & ((src < 0) | (src == dst)))

@@ -119,6 +119,21 @@ def _locate_parent(parent: LevelLayout, C: np.ndarray, what: str) -> np.ndarray:
     return flat
 
 
+def _locate_stencil(parent: LevelLayout, Cu: np.ndarray, offsets: np.ndarray, what: str
+                    ) -> np.ndarray:
+    """Flat indices (m, k) on ``parent`` of coarse cells Cu (m, 3) + offsets (k, 3).
+
+    Many fine ghosts share a coarse cell (up to r³ of them), so the stencil is located once
+    per distinct coarse cell and gathered back: the same indices at a fraction of the cost."""
+    lo = Cu.min(0) - 1
+    span = Cu.max(0) + 2 - lo
+    key = ((Cu[:, 0] - lo[0]) * span[1] + (Cu[:, 1] - lo[1])) * span[2] + (Cu[:, 2] - lo[2])
+    _, first, inverse = np.unique(key, return_index=True, return_inverse=True)
+    U = Cu[first]
+    C = U[:, None, :] + np.asarray(offsets, dtype=np.int64)[None, :, :]
+    return _locate_parent(parent, C.reshape(-1, 3), what).reshape(len(U), -1)[inverse]
+
+
 def build_ghost_table(level: LevelLayout, parent: LevelLayout | None, ratio: int,
                       kind: str = "all", wall_sign: tuple[int, int, int] = (1, 1, 1)
                       ) -> GhostTable:
@@ -174,17 +189,21 @@ def build_ghost_table(level: LevelLayout, parent: LevelLayout | None, ratio: int
             m = np.arange(len(mf))
             q1 = lagrange(TANGENTIAL, xi[m, t1])
             q2 = lagrange(TANGENTIAL, xi[m, t2])
-            cells, wts = [], []
-            for i1, d1 in enumerate(TANGENTIAL):
-                for i2, d2 in enumerate(TANGENTIAL):
-                    C = Cu.copy()
-                    C[m, t1] += int(d1)
-                    C[m, t2] += int(d2)
-                    cells.append(_locate_parent(parent, C, "coarse-fine ghost"))
-                    wts.append(wn[0] * q1[:, i1] * q2[:, i2])
-            src = np.stack(cells + fine, 1)
+            k = len(TANGENTIAL) ** 2
+            nodes = np.asarray(TANGENTIAL, dtype=np.int64)
+            located = np.empty((len(mf), k), dtype=np.int64)
+            for ax in range(3):          # the ghosts across axis ax share tangential axes
+                on = np.nonzero(a == ax)[0]
+                if len(on):
+                    offs = np.zeros((k, 3), dtype=np.int64)
+                    offs[:, (ax + 1) % 3] = np.repeat(nodes, len(nodes))
+                    offs[:, (ax + 2) % 3] = np.tile(nodes, len(nodes))
+                    located[on] = _locate_stencil(parent, Cu[on], offs, "coarse-fine ghost")
+            wts = [wn[0] * q1[:, i1] * q2[:, i2]
+                   for i1 in range(len(TANGENTIAL)) for i2 in range(len(TANGENTIAL))]
+            src = np.concatenate([located, np.stack(fine, 1)], 1)
             w = np.stack(wts + [np.full(len(mf), wk) for wk in wn[1:]], 1)
-            par = np.r_[np.ones(len(cells), dtype=np.int64), np.zeros(len(fine), dtype=np.int64)]
+            par = np.r_[np.ones(k, dtype=np.int64), np.zeros(len(fine), dtype=np.int64)]
             add(dst[mf], src, par[None, :], w * sign[mf][:, None])
         mt = miss[~is_face]
         if len(mt):
@@ -192,12 +211,10 @@ def build_ghost_table(level: LevelLayout, parent: LevelLayout | None, ratio: int
             Cu = np.floor_divide(Gt, r)
             xi = (Gt + 0.5) / r - (Cu + 0.5)
             q = [quadratic_weights(xi[:, a]) for a in range(3)]
-            cells, wts = [], []
-            for d in np.ndindex(3, 3, 3):
-                C = Cu + (np.asarray(d) - 1)[None, :]
-                cells.append(_locate_parent(parent, C, "coarse-fine ghost"))
-                wts.append(q[0][:, d[0]] * q[1][:, d[1]] * q[2][:, d[2]])
-            add(dst[mt], np.stack(cells, 1), np.ones((1, 27), dtype=np.int64),
+            offs = np.asarray(list(np.ndindex(3, 3, 3)), dtype=np.int64)
+            cells = _locate_stencil(parent, Cu, offs - 1, "coarse-fine ghost")
+            wts = [q[0][:, d[0]] * q[1][:, d[1]] * q[2][:, d[2]] for d in offs]
+            add(dst[mt], cells, np.ones((1, 27), dtype=np.int64),
                 np.stack(wts, 1) * sign[mt][:, None])
     if not rows:
         z = np.zeros(0, dtype=np.int64)
@@ -206,6 +223,20 @@ def build_ghost_table(level: LevelLayout, parent: LevelLayout | None, ratio: int
     ptr = np.concatenate([[0], np.cumsum(cnt)])
     return GhostTable(np.concatenate(rows), ptr, np.concatenate(srcs),
                       np.concatenate(pars).astype(np.int64), np.concatenate(ws))
+
+
+def concat_tables(*tables: GhostTable) -> GhostTable:
+    """One table of the rows of ``tables`` (disjoint ghosts: ``face`` and ``rest`` make
+    ``all``)."""
+    ptr = [np.zeros(1, dtype=np.int64)]
+    base = 0
+    for t in tables:
+        ptr.append(t.ptr[1:] + base)
+        base += int(t.ptr[-1])
+    return GhostTable(np.concatenate([t.rows for t in tables]), np.concatenate(ptr),
+                      np.concatenate([t.src for t in tables]),
+                      np.concatenate([t.from_parent for t in tables]),
+                      np.concatenate([t.weight for t in tables]))
 
 
 def split_by_colour(table: GhostTable, level: LevelLayout) -> tuple[GhostTable, GhostTable]:

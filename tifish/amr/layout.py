@@ -44,6 +44,7 @@ class LevelLayout:
     periodic: tuple[bool, bool, bool]
     keys: np.ndarray = field(init=False, repr=False)
     _dense: np.ndarray | None = field(init=False, repr=False, compare=False, default=None)
+    _neighbours: np.ndarray | None = field(init=False, repr=False, compare=False, default=None)
 
     def __post_init__(self):
         if self.block % 2 or self.block < 2:
@@ -127,6 +128,26 @@ class LevelLayout:
         """Memory of the dense look-up copy of the index (0 where the box is too big for it)."""
         total = int(np.prod(self.block_counts))
         return 4 * total if total <= DENSE_LOOKUP_MAX else 0
+
+    def neighbour_slots(self) -> np.ndarray:
+        """(nb, 27) slots of each block's neighbours at offsets d ∈ {-1, 0, 1}³ (column
+        9 (d₀+1) + 3 (d₁+1) + (d₂+1); wrapped on periodic axes); -1 where the neighbour is
+        not on this level or lies outside the box. Built once per layout."""
+        if self._neighbours is None:
+            d = np.asarray(list(np.ndindex(3, 3, 3)), dtype=np.int64) - 1
+            b = self.blocks[:, None, :] + d[None]
+            nb = self.block_counts
+            for a in range(3):
+                if self.periodic[a]:
+                    b[..., a] %= nb[a]
+            self._neighbours = self.slot_of_block(b)
+        return self._neighbours
+
+    @staticmethod
+    def neighbour_column(d: np.ndarray) -> np.ndarray:
+        """Column of `neighbour_slots` for block offsets d (…, 3) in {-1, 0, 1}."""
+        d = np.asarray(d, dtype=np.int64) + 1
+        return (d[..., 0] * 3 + d[..., 1]) * 3 + d[..., 2]
 
     def wrap(self, G: np.ndarray) -> np.ndarray:
         """Global cell indices (…, 3) mapped into the box: wrapped on periodic axes, mirrored

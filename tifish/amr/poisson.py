@@ -29,7 +29,7 @@ import taichi as ti
 
 from tifish.amr import device
 from tifish.amr.bottom import DirectBottom
-from tifish.amr.ghosts import build_ghost_table, split_by_colour
+from tifish.amr.ghosts import build_ghost_table, concat_tables, split_by_colour
 from tifish.amr.hierarchy import Hierarchy
 from tifish.amr.layout import LevelLayout
 from tifish.amr.mg_level import MGLevel as _MGLevel, coarse_chain
@@ -109,8 +109,9 @@ class CompositePoisson:
         m.ghosts_face = device.DeviceGhosts(face, self.dtype)
         m.ghosts_colour = [device.DeviceGhosts(t, self.dtype)
                            for t in split_by_colour(face, m.layout)]
-        m.ghosts_all = device.DeviceGhosts(build_ghost_table(m.layout, pl, rg, "all"),
-                                           self.dtype)
+        # every other ghost; "all" = face + rest (the face rows are built once)
+        rest = build_ghost_table(m.layout, pl, rg, "rest")
+        m.ghosts_all = device.DeviceGhosts(concat_tables(face, rest), self.dtype)
         if m.coarse is None:
             return
         rc = round(m.coarse.layout.h / m.layout.h)

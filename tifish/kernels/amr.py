@@ -33,17 +33,19 @@ def ghost_copy(x: nd, rows: nd, src: nd, weight: nd):
 
 
 @ti.kernel
-def ghost_fill(x: nd, parent: nd, rows: nd, ptr: nd, src: nd, from_parent: nd, weight: nd,
+def ghost_fill(x: nd, parent: nd, rows: nd, ptr: nd, src: nd, weight: nd,
                parent_scale: float):
-    """x[rows[r]] = Σ_e weight[e] · (parent[src[e]] · parent_scale if from_parent[e] else
-    x[src[e]]) over the entries e of row r (CSR ``ptr``)."""
+    """x[rows[r]] = Σ_e weight[e] · (x[src[e]] if src[e] ≥ 0 else parent[-1 - src[e]] ·
+    parent_scale) over the entries e of row r (CSR ``ptr``; one index per entry, the
+    parent's coded negative, so a fill reads a quarter fewer bytes than with a flag)."""
     for r in range(rows.shape[0]):
         acc = x[0] * 0.0
         for e in range(ptr[r], ptr[r + 1]):
-            if from_parent[e] != 0:
-                acc += weight[e] * parent[src[e]] * parent_scale
+            k = src[e]
+            if k < 0:
+                acc += weight[e] * parent[-1 - k] * parent_scale
             else:
-                acc += weight[e] * x[src[e]]
+                acc += weight[e] * x[k]
         x[rows[r]] = acc
 
 
