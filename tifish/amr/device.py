@@ -9,31 +9,60 @@ from tifish.amr.layout import LevelLayout
 from tifish.amr.transfer import RefluxTable
 
 
+class _Unfilled(ti.lang._ndarray.ScalarNdarray):
+    """A scalar ndarray whose memory is not zeroed at creation (`ti.ndarray` zero-fills
+    it, a pass over the memory that a table written at once does not need: a regrid
+    uploads some 300 MB of tables)."""
+
+    def __init__(self, dtype, shape):
+        # what ScalarNdarray.__init__ does, without the zero fill and the call-site trace
+        ti.lang._ndarray.Ndarray.__init__(self)
+        self.dtype = ti.lang.util.cook_dtype(dtype)
+        self.arr = ti.lang.impl.get_runtime().prog.create_ndarray(
+            self.dtype, tuple(shape), layout=ti.lang.enums.Layout.NULL, zero_fill=False,
+            dbg_info=ti._lib.core.DebugInfo())
+        self.shape = tuple(self.arr.shape)
+        self.element_type = dtype
+
+
+_unfilled_ok = True
+
+
+def _filled_from(a: np.ndarray, dtype):
+    """A ``dtype`` ndarray holding ``a`` (its shape; one value if empty)."""
+    global _unfilled_ok
+    shape = a.shape if a.size else (1,) + a.shape[1:]
+    out = None
+    if a.size and _unfilled_ok:
+        try:
+            out = _Unfilled(dtype, shape)
+        except (AttributeError, TypeError):   # another Taichi: its public constructor
+            _unfilled_ok = False
+    if out is None:
+        out = ti.ndarray(dtype, shape=shape)
+    if a.size:
+        out.from_numpy(a)
+    return out
+
+
 def index_array(a: np.ndarray):
     """An int32 ndarray holding ``a`` (flat indices fit: a level has < 2³¹ values)."""
     a = np.ascontiguousarray(np.asarray(a, dtype=np.int64))
     if a.size and a.max() >= 2 ** 31:
         raise OverflowError("flat index beyond int32")
-    out = ti.ndarray(ti.i32, shape=a.shape if a.size else (1,) + a.shape[1:])
-    if a.size:
-        out.from_numpy(a.astype(np.int32))
-    return out
+    return _filled_from(a.astype(np.int32), ti.i32)
 
 
 def real_array(a: np.ndarray, dtype):
     """A ``dtype`` ndarray holding ``a``."""
     a = np.ascontiguousarray(a)
-    out = ti.ndarray(dtype, shape=a.shape if a.size else (1,) + a.shape[1:])
-    if a.size:
-        out.from_numpy(a.astype(np.float32 if dtype == ti.f32 else np.float64))
-    return out
+    return _filled_from(a.astype(np.float32 if dtype == ti.f32 else np.float64), dtype)
 
 
 def zeros(size: int, dtype):
-    """A zeroed ``dtype`` ndarray of ``size`` values (a fill on the device, no host copy)."""
-    out = ti.ndarray(dtype, shape=(max(int(size), 1),))
-    out.fill(0)
-    return out
+    """A zeroed ``dtype`` ndarray of ``size`` values (`ti.ndarray` zero-fills its memory
+    on the device at creation: no host copy, no second fill)."""
+    return ti.ndarray(dtype, shape=(max(int(size), 1),))
 
 
 class DeviceGhosts:

@@ -30,7 +30,7 @@ from contextlib import contextmanager
 import numpy as np
 import taichi as ti
 
-from tifish.amr import device
+from tifish.amr import device, host_pool
 from tifish.amr.face_ghosts import (build_face_ghost_table, face_dims, face_flat, face_size,
                                     face_strides, face_restriction_table, parent_reads)
 from tifish.amr.hierarchy import Hierarchy
@@ -60,6 +60,22 @@ class LevelFlow:
         self.restrict = [None] * 3
 
 
+def _face_tables(hierarchy: Hierarchy, c: int, sides) -> list:
+    """Per level (coarsest first): (the ghost table of velocity component c, its face
+    restriction onto the parent or None): host work, finest first, since a level fills
+    the ghosts its finer level's coarse-fine rows read."""
+    r = hierarchy.refine_ratio
+    out = []
+    reads = np.zeros(0, dtype=np.int64)
+    for l in range(hierarchy.n_levels - 1, -1, -1):
+        lay = hierarchy.levels[l]
+        parent = hierarchy.levels[l - 1] if l else None
+        table = build_face_ghost_table(lay, parent, r, c, sides, also=reads)
+        reads = parent_reads(table)
+        out.append((table, face_restriction_table(lay, parent, r, c) if l else None))
+    return out[::-1]
+
+
 class AMRFlow:
     """Projection solver on ``hierarchy`` (periodic). density: kg/m³; viscosity: Pa s;
     tolerance: the composite Poisson solve's relative residual, or, with ``velocity_scale``
@@ -85,21 +101,19 @@ class AMRFlow:
         self.nu = float(viscosity) / self.density
         self.tolerance = float(tolerance)
         self.velocity_scale = velocity_scale
+        # the host tables on worker threads (`host_pool`) while the Poisson solver builds
+        faces = [host_pool.submit(_face_tables, hierarchy, c, sides) for c in range(3)]
+        fluxes = host_pool.submit(self._flux_tables, hierarchy)
         self.poisson = CompositePoisson(hierarchy, dtype,
                                         reuse=reuse.poisson if reuse is not None else None)
         self.levels = [LevelFlow(lay, dtype) for lay in hierarchy.levels]
-        r = hierarchy.refine_ratio
-        reads = [np.zeros(0, dtype=np.int64)] * 3
-        for l in range(len(self.levels) - 1, -1, -1):     # finest first: what it reads
-            lf = self.levels[l]
-            parent = hierarchy.levels[l - 1] if l else None
-            for c in range(3):
-                table = build_face_ghost_table(lf.layout, parent, r, c, sides, also=reads[c])
+        for c, job in enumerate(faces):
+            for lf, (table, restrict) in zip(self.levels, job.result()):
                 lf.ghosts[c] = device.DeviceGhosts(table, dtype)
-                reads[c] = parent_reads(table)
-                if l:
-                    pf, cf = face_restriction_table(lf.layout, parent, r, c)
-                    lf.restrict[c] = (device.index_array(pf), device.index_array(cf))
+                if restrict is not None:
+                    lf.restrict[c] = tuple(device.index_array(a) for a in restrict)
+        # the refluxing rows belong to the hierarchy: built with it, not in the first step
+        self._flux_rows = self._upload_flux_rows(*fluxes.result())
         self.sides = (reuse.sides if reuse is not None
                       else SideFaces(hierarchy.levels[0], sides, inflow, dtype))
         self.conv_speed = FlowSolver._convective_speed(self)
@@ -188,17 +202,24 @@ class AMRFlow:
                               dt / (self.density * lay.h))
         self.sides.apply(self.levels[0].u, balance=False)
 
+    def _flux_tables(self, hierarchy: Hierarchy) -> tuple:
+        """(key, host rows per finer level) of the refluxing (`momentum_flux_rows`)."""
+        key = (tuple(id(lay) for lay in hierarchy.levels), self.reflux_tangential,
+               self.reflux_normal)
+        r = hierarchy.refine_ratio
+        return key, [momentum_flux_rows(hierarchy.levels[l], hierarchy.levels[l - 1], r,
+                                        self.reflux_tangential, self.reflux_normal)
+                     for l in range(1, hierarchy.n_levels)]
+
+    def _upload_flux_rows(self, key, rows) -> tuple:
+        return key, [[device.DeviceFluxRows(t, self.dtype) for t in groups] for groups in rows]
+
     def _reflux_momentum(self, new: int) -> None:
         """H at coarse-fine boundaries from matched fluxes (every level's H computed)."""
         key = (tuple(id(lay) for lay in self.hier.levels), self.reflux_tangential,
                self.reflux_normal)
-        if self._flux_rows is None or self._flux_rows[0] != key:
-            r = self.hier.refine_ratio
-            rows = [[device.DeviceFluxRows(t, self.dtype) for t in momentum_flux_rows(
-                        self.hier.levels[l], self.hier.levels[l - 1], r,
-                        self.reflux_tangential, self.reflux_normal)]
-                    for l in range(1, self.hier.n_levels)]
-            self._flux_rows = (key, rows)
+        if self._flux_rows is None or self._flux_rows[0] != key:   # the switches changed
+            self._flux_rows = self._upload_flux_rows(*self._flux_tables(self.hier))
         for l, groups in enumerate(self._flux_rows[1], start=1):
             crs, fine = self.levels[l - 1], self.levels[l]
             for t in groups:

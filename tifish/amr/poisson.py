@@ -23,11 +23,12 @@ sweeps with the coarse correction in the ghosts.
 from __future__ import annotations
 
 import math
+from functools import partial
 
 import numpy as np
 import taichi as ti
 
-from tifish.amr import device
+from tifish.amr import device, host_pool
 from tifish.amr.bottom import DirectBottom
 from tifish.amr.ghosts import build_ghost_table, concat_tables, split_by_colour
 from tifish.amr.hierarchy import Hierarchy
@@ -80,9 +81,13 @@ class CompositePoisson:
             m.coarse = self.mg[i + 1] if i + 1 < len(self.mg) else None
             if i < fresh and m.kind != "uniform" and m.amr_level > 0:
                 m.ghost_parent = amr_mg[m.amr_level - 1]
-        for m in self.mg[:fresh] if reuse is not None else self.mg:
-            self._build_tables(m)
-        self._build_composite(amr_mg)
+        build = self.mg[:fresh] if reuse is not None else self.mg
+        # the host tables of every level and of the composite operator on worker threads
+        composite = host_pool.submit(self._composite_tables, hierarchy)
+        for m, tables in zip(build, host_pool.run_all(
+                [partial(self._host_tables, m) for m in build])):
+            self._device_tables(m, tables)
+        self._build_composite(amr_mg, composite.result())
         self.bottom_sweeps = 4 * max(self.mg[-1].layout.cells) ** 2 + 8
         # a large coarsest level is solved directly (`tifish.amr.bottom`): Gauss-Seidel would
         # cost bottom_sweeps passes over it
@@ -101,38 +106,46 @@ class CompositePoisson:
         self.last_history: list[float] = []
 
     # --- construction ------------------------------------------------------------------
-    def _build_tables(self, m: _MGLevel) -> None:
+    @staticmethod
+    def _host_tables(m: _MGLevel) -> dict:
+        """Level m's tables on the host (NumPy only: it runs on a worker thread)."""
         gp = m.ghost_parent
         pl = gp.layout if gp else None
         rg = round(pl.h / m.layout.h) if gp else 1
         face = build_ghost_table(m.layout, pl, rg, "face")
-        m.ghosts_face = device.DeviceGhosts(face, self.dtype)
-        m.ghosts_colour = [device.DeviceGhosts(t, self.dtype)
-                           for t in split_by_colour(face, m.layout)]
-        # every other ghost; "all" = face + rest (the face rows are built once)
-        rest = build_ghost_table(m.layout, pl, rg, "rest")
-        m.ghosts_all = device.DeviceGhosts(concat_tables(face, rest), self.dtype)
+        out = {"face": face, "colour": split_by_colour(face, m.layout),
+               # every other ghost; "all" = face + rest (the face rows are built once)
+               "all": concat_tables(face, build_ghost_table(m.layout, pl, rg, "rest"))}
+        if m.coarse is not None:
+            rc = round(m.coarse.layout.h / m.layout.h)
+            out["restrict"] = restriction_table(m.layout, m.coarse.layout, rc)
+            out["prolong"] = prolongation_table(m.layout, m.coarse.layout, rc)
+            if m.coarse is gp:
+                out["reflux"] = reflux_table(m.layout, gp.layout, rg)
+        return out
+
+    def _device_tables(self, m: _MGLevel, t: dict) -> None:
+        m.ghosts_face = device.DeviceGhosts(t["face"], self.dtype)
+        m.ghosts_colour = [device.DeviceGhosts(c, self.dtype) for c in t["colour"]]
+        m.ghosts_all = device.DeviceGhosts(t["all"], self.dtype)
         if m.coarse is None:
             return
-        rc = round(m.coarse.layout.h / m.layout.h)
-        pflat, cflat = restriction_table(m.layout, m.coarse.layout, rc)
+        pflat, cflat = t["restrict"]
         m.restrict = (device.index_array(pflat), device.index_array(cflat))
-        cf, pidx, w = prolongation_table(m.layout, m.coarse.layout, rc)
+        cf, pidx, w = t["prolong"]
         m.prolong = (device.index_array(cf), device.index_array(pidx),
                      device.real_array(w, self.dtype))
         m.reflux = None
-        if m.coarse is gp:
-            t = reflux_table(m.layout, gp.layout, rg)
-            m.reflux = device.DeviceReflux(t) if t.n_faces else None
+        if "reflux" in t and t["reflux"].n_faces:
+            m.reflux = device.DeviceReflux(t["reflux"])
 
-    def _build_composite(self, amr_mg: dict) -> None:
-        """Per refinement level: valid-cell mask and the tables to the next coarser one."""
-        hier, r = self.hier, self.hier.refine_ratio
-        self.levels = [amr_mg[l] for l in range(hier.n_levels)]
-        self.covered_by = [None] * hier.n_levels   # (parent flat, child flat) ratio r
-        self.reflux_r = [None] * hier.n_levels
-        masks = []
-        for l, lay in enumerate(hier.levels):
+    @staticmethod
+    def _composite_tables(hier: Hierarchy) -> dict:
+        """Valid-cell masks and, per finer level, the restriction and refluxing tables to
+        the next coarser one (host)."""
+        r = hier.refine_ratio
+        masks, covered, reflux = [], [None], [None]
+        for lay in hier.levels:
             mask = np.zeros(max(lay.size, 1))
             flat, _ = lay.interior_cells()
             mask[flat] = 1.0
@@ -141,11 +154,23 @@ class CompositePoisson:
             fine, crs = hier.levels[l], hier.levels[l - 1]
             pflat, cflat = restriction_table(fine, crs, r)
             masks[l - 1][pflat] = 0.0
+            covered.append((pflat, cflat))
+            reflux.append(reflux_table(fine, crs, r))
+        return {"masks": masks, "covered": covered, "reflux": reflux}
+
+    def _build_composite(self, amr_mg: dict, t: dict) -> None:
+        """Per refinement level: valid-cell mask and the tables to the next coarser one."""
+        hier = self.hier
+        self.levels = [amr_mg[l] for l in range(hier.n_levels)]
+        self.covered_by = [None] * hier.n_levels   # (parent flat, child flat) ratio r
+        self.reflux_r = [None] * hier.n_levels
+        for l in range(1, hier.n_levels):
+            pflat, cflat = t["covered"][l]
             self.covered_by[l] = (device.index_array(pflat), device.index_array(cflat))
-            t = reflux_table(fine, crs, r)
-            self.reflux_r[l] = device.DeviceReflux(t) if t.n_faces else None
-        self.masks = [device.real_array(mk, self.dtype) for mk in masks]
-        self.volume = sum(float(np.sum(mk)) * lay.h ** 3 for mk, lay in zip(masks,
+            rt = t["reflux"][l]
+            self.reflux_r[l] = device.DeviceReflux(rt) if rt.n_faces else None
+        self.masks = [device.real_array(mk, self.dtype) for mk in t["masks"]]
+        self.volume = sum(float(np.sum(mk)) * lay.h ** 3 for mk, lay in zip(t["masks"],
                                                                            hier.levels))
 
     # --- vectors -------------------------------------------------------------------------

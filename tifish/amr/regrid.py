@@ -22,6 +22,7 @@ from __future__ import annotations
 import numpy as np
 import taichi as ti
 
+from tifish.amr import host_pool
 from tifish.amr.hierarchy import Hierarchy
 from tifish.amr.prolong import LevelTransfer
 
@@ -52,11 +53,15 @@ def regrid(flow, hierarchy: Hierarchy):
 
     if not same_level0(flow.hier, hierarchy):
         raise ValueError("a regrid keeps level 0, the ratio and the box")
+    r = hierarchy.refine_ratio
+    # the transfers' tables depend on the layouts alone: built on worker threads meanwhile
+    moves = {l: host_pool.submit(LevelTransfer, hierarchy.levels[l - 1], hierarchy.levels[l],
+                                 flow.hier.levels[l] if l < flow.hier.n_levels else None, r)
+             for l in range(1, hierarchy.n_levels)}
     new = AMRFlow(hierarchy, flow.dtype, flow.density, flow.density * flow.nu,
                   tolerance=flow.tolerance, velocity_scale=flow.velocity_scale,
                   boundary=flow.boundary, reuse=flow)
     flow.ensure_synchronised()
-    r = hierarchy.refine_ratio
     dt = flow.dtype
     u = h0 = h1 = p = psi = None
     for l, lf in enumerate(new.levels):
@@ -69,8 +74,7 @@ def regrid(flow, hierarchy: Hierarchy):
         if l == 0:          # the same layout: taken over whole
             u, h0, h1, p, psi = old_u, old_h0, old_h1, old_p, old_psi
         else:
-            move = LevelTransfer(hierarchy.levels[l - 1], hierarchy.levels[l],
-                                 olf.layout if olf else None, r)
+            move = moves[l].result()
             u = move.velocity(u, old_u)
             h0 = move.velocity(h0, old_h0, solenoidal=False)
             h1 = move.velocity(h1, old_h1, solenoidal=False)
