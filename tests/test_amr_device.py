@@ -20,3 +20,23 @@ def test_tables_hold_their_values_and_zeros_are_zero():
         del junk
         z = device.zeros(200_000, ti.f64).to_numpy()
         assert z.shape == (200_000,) and not np.any(z)
+
+
+def test_host_copies_equal_taichis():
+    """Uploads and downloads through the host view are Taichi's from_numpy/to_numpy, for
+    each type the hierarchy uses (and on the CPU they do go through the view)."""
+    tifish.init(arch="cpu", precision="f64", quiet=True)
+    rng = np.random.default_rng(2)
+    for dtype, values in ((ti.f64, rng.normal(size=5000)),
+                          (ti.f32, rng.normal(size=5000).astype(np.float32)),
+                          (ti.i32, rng.integers(-1000, 1000, size=5000).astype(np.int32))):
+        a = ti.ndarray(dtype, shape=(5000,))
+        assert device.host_view(a) is not None
+        device.upload(a, values)
+        assert np.array_equal(a.to_numpy(), values)
+        b = ti.ndarray(dtype, shape=(5000,))
+        b.from_numpy(values[::-1].copy())
+        got = device.download(b)
+        assert np.array_equal(got, values[::-1]) and got.dtype == values.dtype
+        got[0] += 1        # a copy, not the array's memory
+        assert b.to_numpy()[0] == values[-1]

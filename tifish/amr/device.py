@@ -1,6 +1,8 @@
 """Host tables and level arrays on the device (Taichi ndarrays)."""
 from __future__ import annotations
 
+import ctypes
+
 import numpy as np
 import taichi as ti
 
@@ -28,6 +30,49 @@ class _Unfilled(ti.lang._ndarray.ScalarNdarray):
 _unfilled_ok = True
 
 
+def _numpy_type(dtype):
+    """The NumPy type of a Taichi scalar type this module uses (None for others)."""
+    return {ti.f64: np.float64, ti.f32: np.float32, ti.i32: np.int32}.get(dtype)
+
+
+def host_view(nd) -> np.ndarray | None:
+    """A flat NumPy view of a scalar ndarray's memory where the backend keeps it in host
+    memory (the CPU backends), else None. Copies through it run at memory speed: Taichi's
+    ``from_numpy`` and ``to_numpy`` launch an element-by-element copy kernel, 6-9 times
+    slower here (160 MB: 0.26 s and 0.40 s against 0.045 s), which made most of a regrid's
+    upload time."""
+    dtype = _numpy_type(nd.dtype)
+    try:
+        if dtype is None or ti.lang.impl.current_cfg().arch not in (ti.x64, ti.arm64):
+            return None
+        ti.sync()           # kernels that write it have finished
+        ptr = ti.lang.impl.get_runtime().prog.get_ndarray_data_ptr_as_int(nd.arr)
+    except (AttributeError, TypeError):      # another Taichi
+        return None
+    count = int(np.prod(nd.shape))
+    buf = (ctypes.c_char * (count * np.dtype(dtype).itemsize)).from_address(ptr)
+    return np.frombuffer(buf, dtype=dtype)
+
+
+def upload(nd, a: np.ndarray) -> None:
+    """``nd`` ← ``a`` (its shape; converted to the ndarray's type)."""
+    view = host_view(nd)
+    if view is None:
+        nd.from_numpy(np.ascontiguousarray(a, dtype=_numpy_type(nd.dtype)))
+        return
+    if np.size(a) != view.size:
+        raise ValueError(f"{np.size(a)} values for an ndarray of {view.size}")
+    view[:] = np.asarray(a).reshape(-1)
+
+
+def download(nd) -> np.ndarray:
+    """A NumPy copy of ``nd`` (its shape)."""
+    view = host_view(nd)
+    if view is None:
+        return nd.to_numpy()
+    return view.reshape(nd.shape).copy()
+
+
 def _filled_from(a: np.ndarray, dtype):
     """A ``dtype`` ndarray holding ``a`` (its shape; one value if empty)."""
     global _unfilled_ok
@@ -41,7 +86,7 @@ def _filled_from(a: np.ndarray, dtype):
     if out is None:
         out = ti.ndarray(dtype, shape=shape)
     if a.size:
-        out.from_numpy(a)
+        upload(out, a)
     return out
 
 

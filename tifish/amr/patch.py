@@ -21,7 +21,7 @@ from types import SimpleNamespace
 import numpy as np
 import taichi as ti
 
-from tifish.amr import device
+from tifish.amr import device, host_pool
 from tifish.amr.face_ghosts import canonical_face
 from tifish.kernels import amr_patch as KP
 from tifish.kernels import ib as kib
@@ -58,21 +58,31 @@ class FinestPatch:
         self.lo = np.asarray(lo, dtype=np.int64)
         self.hi = self.lo + np.asarray(self.grid.shape)
         self.grid.origin = flow.hier.origin + self.lo * lay.h
+        # the look-ups of the three components and the cells on worker threads
+        *flats, cells = host_pool.run_all([lambda c=c: self._face_slots(lay, c)
+                                           for c in range(3)] + [lambda: self._cell_slots(lay)])
         self.faces = []
-        for c in range(3):
-            fs = self.grid.face_shape(c)
-            I = np.stack(np.meshgrid(*[np.arange(n) for n in fs], indexing="ij"), -1)
-            flat = canonical_face(lay, (I + self.lo).reshape(-1, 3), c).reshape(fs)
+        for c, flat in enumerate(flats):
             self.faces.append(device.index_array(flat))
             self.absent[c].from_numpy((flat < 0).astype(
                 np.float32 if self.grid.dtype == ti.f32 else np.float64))
+        self.cells = device.index_array(cells)
+
+    def _face_slots(self, lay, c: int) -> np.ndarray:
+        """Flat slots on the finest level of the box's faces of component c (-1: absent)."""
+        fs = self.grid.face_shape(c)
+        I = np.stack(np.meshgrid(*[np.arange(n) for n in fs], indexing="ij"), -1)
+        return canonical_face(lay, (I + self.lo).reshape(-1, 3), c).reshape(fs)
+
+    def _cell_slots(self, lay) -> np.ndarray:
+        """Flat slots on the finest level of the box's cells (-1: absent)."""
         shape = self.grid.shape
         I = np.stack(np.meshgrid(*[np.arange(n) for n in shape], indexing="ij"), -1)
         G = (I + self.lo).reshape(-1, 3)
         inside = np.all((G >= 0) & (G < np.asarray(lay.cells)), axis=1)
         cells = np.full(len(G), -1, dtype=np.int64)
         cells[inside] = lay.locate(lay.wrap(G[inside]))
-        self.cells = device.index_array(cells.reshape(shape))
+        return cells.reshape(shape)
 
     def holds(self, points: np.ndarray, margin: int) -> bool:
         """Whether every point (P, 3) m lies at least ``margin`` cells inside the box."""

@@ -84,9 +84,10 @@ class CompositePoisson:
         build = self.mg[:fresh] if reuse is not None else self.mg
         # the host tables of every level and of the composite operator on worker threads
         composite = host_pool.submit(self._composite_tables, hierarchy)
-        for m, tables in zip(build, host_pool.run_all(
-                [partial(self._host_tables, m) for m in build])):
-            self._device_tables(m, tables)
+        jobs = [self._host_jobs(m) for m in build]
+        futures = [{k: host_pool.submit(job) for k, job in j.items()} for j in jobs]
+        for m, f in zip(build, futures):
+            self._device_tables(m, {k: v.result() for k, v in f.items()})
         self._build_composite(amr_mg, composite.result())
         self.bottom_sweeps = 4 * max(self.mg[-1].layout.cells) ** 2 + 8
         # a large coarsest level is solved directly (`tifish.amr.bottom`): Gauss-Seidel would
@@ -107,27 +108,28 @@ class CompositePoisson:
 
     # --- construction ------------------------------------------------------------------
     @staticmethod
-    def _host_tables(m: _MGLevel) -> dict:
-        """Level m's tables on the host (NumPy only: it runs on a worker thread)."""
+    def _host_jobs(m: _MGLevel) -> dict:
+        """Level m's host tables as independent jobs (NumPy only: they run on worker
+        threads, the finest level's split so that no one job holds up the rest)."""
         gp = m.ghost_parent
         pl = gp.layout if gp else None
         rg = round(pl.h / m.layout.h) if gp else 1
-        face = build_ghost_table(m.layout, pl, rg, "face")
-        out = {"face": face, "colour": split_by_colour(face, m.layout),
-               # every other ghost; "all" = face + rest (the face rows are built once)
-               "all": concat_tables(face, build_ghost_table(m.layout, pl, rg, "rest"))}
+        jobs = {"face": partial(build_ghost_table, m.layout, pl, rg, "face"),
+                # every other ghost; "all" = face + rest (the face rows are built once)
+                "rest": partial(build_ghost_table, m.layout, pl, rg, "rest")}
         if m.coarse is not None:
             rc = round(m.coarse.layout.h / m.layout.h)
-            out["restrict"] = restriction_table(m.layout, m.coarse.layout, rc)
-            out["prolong"] = prolongation_table(m.layout, m.coarse.layout, rc)
+            jobs["restrict"] = partial(restriction_table, m.layout, m.coarse.layout, rc)
+            jobs["prolong"] = partial(prolongation_table, m.layout, m.coarse.layout, rc)
             if m.coarse is gp:
-                out["reflux"] = reflux_table(m.layout, gp.layout, rg)
-        return out
+                jobs["reflux"] = partial(reflux_table, m.layout, gp.layout, rg)
+        return jobs
 
     def _device_tables(self, m: _MGLevel, t: dict) -> None:
         m.ghosts_face = device.DeviceGhosts(t["face"], self.dtype)
-        m.ghosts_colour = [device.DeviceGhosts(c, self.dtype) for c in t["colour"]]
-        m.ghosts_all = device.DeviceGhosts(t["all"], self.dtype)
+        m.ghosts_colour = [device.DeviceGhosts(c, self.dtype)
+                           for c in split_by_colour(t["face"], m.layout)]
+        m.ghosts_all = device.DeviceGhosts(concat_tables(t["face"], t["rest"]), self.dtype)
         if m.coarse is None:
             return
         pflat, cflat = t["restrict"]

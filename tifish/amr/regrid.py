@@ -22,13 +22,13 @@ from __future__ import annotations
 import numpy as np
 import taichi as ti
 
-from tifish.amr import host_pool
+from tifish.amr import device, host_pool
 from tifish.amr.hierarchy import Hierarchy
 from tifish.amr.prolong import LevelTransfer
 
 
 def _np(a) -> np.ndarray:
-    return a.to_numpy().astype(np.float64)
+    return device.download(a).astype(np.float64, copy=False)
 
 
 def _arrays(arrays) -> list[np.ndarray]:
@@ -36,7 +36,8 @@ def _arrays(arrays) -> list[np.ndarray]:
 
 
 def _put(dst, values: np.ndarray, dtype) -> None:
-    dst.from_numpy(values.astype(np.float32 if dtype == ti.f32 else np.float64))
+    device.upload(dst, values.astype(np.float32 if dtype == ti.f32 else np.float64,
+                                     copy=False))
 
 
 def same_level0(a: Hierarchy, b: Hierarchy) -> bool:
