@@ -16,7 +16,9 @@ dense index would hold one entry per block of the whole box (see `index_bytes`).
 builds ghost and transfer tables with millions of look-ups per regrid, so where the box has
 at most `DENSE_LOOKUP_MAX` blocks a dense int32 copy of the index (4 bytes per block of the
 box: 1.6 MB at ℓ/128 over the `refined` box, 12 MB at the paper's 15.1 µm) is built on the
-first look-up and answers them 8 times faster (`lookup_bytes`). Kernels never
+first look-up and answers them 8 times faster (`lookup_bytes`); `neighbour_slots` holds each
+block's 26 neighbours, so tables whose rows follow the block structure (the copies between
+neighbouring blocks) need one look-up per block, not per cell. Kernels never
 search: every neighbour relation they need is resolved into flat indices on the host when the
 level is built (ghost tables, transfers), so the inner loops stay dense.
 """

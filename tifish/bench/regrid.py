@@ -6,10 +6,14 @@ body is slow and regrids are rare), then ``duration`` of `simulate --preset refi
 fluid at rest on the adaptive hierarchy (ℓ/128, three levels; quick: ℓ/64, two levels, 2 ms).
 Figures: ``regrid_share`` (tagging, planning, rebuilding and moving the body's box over the
 loop's wall time), the three parts' shares, rebuilds, plans, steps, seconds per step and the
-mean active cells per level. Issue 15 asks regrid_share ≤ 0.1. Measured here (full, 2–3
-processes on the two cores): 0.123 and 0.148 before the dense block look-up, 0.101 after it
-(rebuild 0.087, plans 0.005, the body's box 0.009; 5 rebuilds, 29 plans in 325 steps, 640 s). The quick variant checks
-the plumbing (ℓ/64 rebuilds rarely in 2 ms: 0 rebuilds, 4 plans, share 0.004, 130 s).
+mean active cells per level. Issue 15 asks regrid_share ≤ 0.1. Measured here (full): 0.123 and
+0.148 (2–3 processes on the two cores) before the dense block look-up, 0.101 after it under
+load and 0.115 on a quiet machine (6.5 s per rebuild, 1.04 s per step); after the rebuild's
+host tables were made cheaper and built on worker threads, with uploads through the CPU
+backend's memory (`tifish.amr.device.host_view`): **0.072** (rebuild 0.058 including the
+refluxing rows, plans 0.008, the body's box 0.006; 3.6 s per rebuild, 0.95 s per step; 5
+rebuilds, 29 plans in 325 steps, 309 s). The quick variant checks the plumbing (ℓ/64 rebuilds
+rarely in 2 ms: 0 rebuilds, 4 plans, share 0.004, 130 s).
 """
 from __future__ import annotations
 
