@@ -65,6 +65,31 @@ def test_support_outside_the_finest_level_is_counted_and_fails_the_run():
         f.step(1e-3)
 
 
+def test_support_checks_of_two_point_sets_compile_once(monkeypatch):
+    """The body's points and the skin's samples are checked in turn (every output): after
+    the first check of each, no kernel is compiled again and the counts stay right."""
+    from taichi.lang import kernel_impl
+
+    f = _refined_box()
+    patch = FinestPatch(f)
+    h = f.hier.finest.h
+    body = np.array([[0.5, 0.5, 0.5], [0.25 + 0.5 * h, 0.5, 0.5]])
+    skin = np.array([[0.5, 0.5, 0.5], [0.5, 0.6, 0.5], [0.9, 0.5, 0.5]])
+    assert patch.violations(body, 4) == 1 and patch.violations(skin, 3) == 1
+    compiled = []
+    real = kernel_impl.Kernel.materialize
+
+    def materialize(self, key=None, args=None, arg_features=None):
+        if key is not None and key not in self.compiled_kernels:
+            compiled.append(self.func.__name__)
+        return real(self, key, args, arg_features)
+    monkeypatch.setattr(kernel_impl.Kernel, "materialize", materialize)
+    for _ in range(3):
+        assert patch.violations(body, 4) == 1
+        assert patch.violations(skin, 3) == 1
+    assert compiled == []
+
+
 def test_body_on_a_fully_refined_level_equals_the_uniform_solver():
     """Level 1 over the whole periodic box: the refined run with the body on level 1 is the
     uniform run with the same body at the fine spacing (a second implementation), to

@@ -46,7 +46,7 @@ class FinestPatch:
         self.grid = Grid(shape, lay.h, flow.hier.origin + np.asarray(lo) * lay.h)
         self.absent = [ti.field(self.grid.dtype, shape=self.grid.face_shape(c))
                        for c in range(3)]
-        self._probe = None
+        self._probe: dict = {}
         self.bind(flow, lo)
 
     def bind(self, flow, lo) -> None:
@@ -118,10 +118,13 @@ class FinestPatch:
         g = self.grid
         s = (pts - g.origin) / g.h
         out = np.any((s < 0.5 * width) | (s > np.asarray(g.shape) - 0.5 * width), axis=1)
-        if self._probe is None or self._probe[0].shape[0] != len(pts):
-            self._probe = (ti.Vector.field(3, g.dtype, shape=len(pts)),
-                           ti.Vector.field(3, g.dtype, shape=len(pts)))
-        X, val = self._probe
+        # one pair of probe fields per point count (the body's points and the skin's
+        # samples alternate): a new field is a new kernel instance to compile and a new
+        # field tree that is never freed, so they must not be made per call
+        if len(pts) not in self._probe:
+            self._probe[len(pts)] = (ti.Vector.field(3, g.dtype, shape=len(pts)),
+                                     ti.Vector.field(3, g.dtype, shape=len(pts)))
+        X, val = self._probe[len(pts)]
         X.from_numpy(pts.astype(np.float32 if g.dtype == ti.f32 else np.float64))
         x0 = ti.math.vec3(*[float(v) for v in g.origin])
         for c in range(3):
