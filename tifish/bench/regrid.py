@@ -10,9 +10,11 @@ mean active cells per level. Issue 15 asks regrid_share ≤ 0.1. Measured here (
 0.148 (2–3 processes on the two cores) before the dense block look-up, 0.101 after it under
 load and 0.115 on a quiet machine (6.5 s per rebuild, 1.04 s per step); after the rebuild's
 host tables were made cheaper and built on worker threads, with uploads through the CPU
-backend's memory (`tifish.amr.device.host_view`): **0.072** (rebuild 0.058 including the
-refluxing rows, plans 0.008, the body's box 0.006; 3.6 s per rebuild, 0.95 s per step; 5
-rebuilds, 29 plans in 325 steps, 309 s). The quick variant checks the plumbing (ℓ/64 rebuilds
+backend's memory (`tifish.amr.device.host_view`): 0.072 (3.6 s per rebuild, 0.95 s per
+step), and with the finest box's support check no longer recompiling its kernels every output
+frame (the whole window 10 % faster, so the share rises): **0.082** (rebuild 0.066 including
+the refluxing rows, plans 0.009, the body's box 0.007; 3.7 s per rebuild, 0.86 s per step; 5
+rebuilds, 29 plans in 325 steps, 280 s). The quick variant checks the plumbing (ℓ/64 rebuilds
 rarely in 2 ms: 0 rebuilds, 4 plans, share 0.004, 130 s).
 """
 from __future__ import annotations
