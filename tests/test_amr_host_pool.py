@@ -64,3 +64,17 @@ class _Done:
 
 def _inline(fn, *args, **kwargs):
     return _Done(fn(*args, **kwargs))
+
+
+def test_a_forked_child_builds_with_its_own_threads():
+    """A process forked after the pool started (a batch worker) still gets its jobs run."""
+    import multiprocessing as mp
+
+    host_pool.run_all([lambda: 1, lambda: 2])          # the parent's pool is running
+    ctx = mp.get_context("fork")
+    with ctx.Pool(1) as pool:
+        assert pool.apply_async(_child_jobs).get(timeout=60) == [0, 1, 2]
+
+
+def _child_jobs():
+    return host_pool.run_all([lambda k=k: k for k in range(3)])

@@ -16,6 +16,16 @@ from concurrent.futures import Future, ThreadPoolExecutor
 _pool: ThreadPoolExecutor | None = None
 
 
+def _forget_pool() -> None:
+    # a forked child has none of the parent's threads: it must start its own pool
+    global _pool
+    _pool = None
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_forget_pool)
+
+
 def workers() -> int:
     """Worker threads: the machine's cores, at most 8."""
     return max(1, min(8, os.cpu_count() or 1))
