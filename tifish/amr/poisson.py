@@ -23,7 +23,6 @@ sweeps with the coarse correction in the ghosts.
 from __future__ import annotations
 
 import math
-from functools import partial
 
 import numpy as np
 import taichi as ti
@@ -31,10 +30,10 @@ import taichi as ti
 from tifish.amr import device, host_pool
 from tifish.amr.bottom import DirectBottom
 from tifish.amr.ghosts import build_ghost_table, concat_tables, split_by_colour
+from tifish.amr.poisson_tables import composite_tables, level_jobs
 from tifish.amr.hierarchy import Hierarchy
 from tifish.amr.layout import LevelLayout
 from tifish.amr.mg_level import MGLevel as _MGLevel, coarse_chain
-from tifish.amr.transfer import prolongation_table, reflux_table, restriction_table
 from tifish.kernels import amr as K
 
 
@@ -83,8 +82,8 @@ class CompositePoisson:
                 m.ghost_parent = amr_mg[m.amr_level - 1]
         build = self.mg[:fresh] if reuse is not None else self.mg
         # the host tables of every level and of the composite operator on worker threads
-        composite = host_pool.submit(self._composite_tables, hierarchy)
-        jobs = [self._host_jobs(m) for m in build]
+        composite = host_pool.submit(composite_tables, hierarchy)
+        jobs = [level_jobs(m) for m in build]
         futures = [{k: host_pool.submit(job) for k, job in j.items()} for j in jobs]
         for m, f in zip(build, futures):
             self._device_tables(m, {k: v.result() for k, v in f.items()})
@@ -107,24 +106,6 @@ class CompositePoisson:
         self.last_history: list[float] = []
 
     # --- construction ------------------------------------------------------------------
-    @staticmethod
-    def _host_jobs(m: _MGLevel) -> dict:
-        """Level m's host tables as independent jobs (NumPy only: they run on worker
-        threads, the finest level's split so that no one job holds up the rest)."""
-        gp = m.ghost_parent
-        pl = gp.layout if gp else None
-        rg = round(pl.h / m.layout.h) if gp else 1
-        jobs = {"face": partial(build_ghost_table, m.layout, pl, rg, "face"),
-                # every other ghost; "all" = face + rest (the face rows are built once)
-                "rest": partial(build_ghost_table, m.layout, pl, rg, "rest")}
-        if m.coarse is not None:
-            rc = round(m.coarse.layout.h / m.layout.h)
-            jobs["restrict"] = partial(restriction_table, m.layout, m.coarse.layout, rc)
-            jobs["prolong"] = partial(prolongation_table, m.layout, m.coarse.layout, rc)
-            if m.coarse is gp:
-                jobs["reflux"] = partial(reflux_table, m.layout, gp.layout, rg)
-        return jobs
-
     def _device_tables(self, m: _MGLevel, t: dict) -> None:
         m.ghosts_face = device.DeviceGhosts(t["face"], self.dtype)
         m.ghosts_colour = [device.DeviceGhosts(c, self.dtype)
@@ -140,25 +121,6 @@ class CompositePoisson:
         m.reflux = None
         if "reflux" in t and t["reflux"].n_faces:
             m.reflux = device.DeviceReflux(t["reflux"])
-
-    @staticmethod
-    def _composite_tables(hier: Hierarchy) -> dict:
-        """Valid-cell masks and, per finer level, the restriction and refluxing tables to
-        the next coarser one (host)."""
-        r = hier.refine_ratio
-        masks, covered, reflux = [], [None], [None]
-        for lay in hier.levels:
-            mask = np.zeros(max(lay.size, 1))
-            flat, _ = lay.interior_cells()
-            mask[flat] = 1.0
-            masks.append(mask)
-        for l in range(1, hier.n_levels):
-            fine, crs = hier.levels[l], hier.levels[l - 1]
-            pflat, cflat = restriction_table(fine, crs, r)
-            masks[l - 1][pflat] = 0.0
-            covered.append((pflat, cflat))
-            reflux.append(reflux_table(fine, crs, r))
-        return {"masks": masks, "covered": covered, "reflux": reflux}
 
     def _build_composite(self, amr_mg: dict, t: dict) -> None:
         """Per refinement level: valid-cell mask and the tables to the next coarser one."""

@@ -6,7 +6,7 @@ boundary faces (finer levels stay inside for now). As in the uniform solver
 velocity, an outflow side the convective update ∂u/∂t + U_c ∂u/∂n = 0 (explicit upwind, from
 u^n), then all outflow faces are shifted by one uniform amount so the box conserves mass
 exactly. The ghost faces beyond the sides are images of the faces inside
-(`tifish.amr.face_ghosts.side_images`); the pressure's ghosts are even mirrors (zero normal
+(`tifish.amr.side_images`); the pressure's ghosts are even mirrors (zero normal
 gradient), so the correction leaves the boundary faces alone.
 """
 from __future__ import annotations
