@@ -93,3 +93,52 @@ def test_smoothing_is_the_same_serial_or_parallel():
     nb = sum(np.roll(x0, s, a) for a in range(3) for s in (1, -1))
     want = np.where(red, (nb - b0) / 6.0, x0)
     np.testing.assert_allclose(x.to_numpy(), want, rtol=1e-13, atol=1e-13)
+
+
+def test_block_pool_loops_serialise_only_on_one_thread():
+    from tifish.kernels import threads
+
+    assert not threads.serial()                     # this module runs two threads
+    threads.set_cpu_threads(1)
+    try:
+        assert threads.serial()
+    finally:
+        threads.set_cpu_threads(2)
+
+
+def _amr_tgv_steps(cpu_threads: int) -> list[np.ndarray]:
+    """Two time steps of the amr-tgv vortex on a two-level hierarchy (ghost fills, refluxing,
+    the FAC projection), at ``cpu_threads``: the face velocities of every level."""
+    import math
+
+    import taichi as ti
+
+    from tifish.amr.flow import AMRFlow
+    from tifish.amr.hierarchy import Hierarchy
+    from tifish.validate import amr_tgv
+
+    tifish.init(arch="cpu", precision="f64", quiet=True, cpu_threads=cpu_threads)
+    L = 2 * math.pi
+    size = np.array([L, L, L / 4])
+    lo, hi = (np.asarray(b) * size for b in amr_tgv.BOX)
+    hier = Hierarchy.from_boxes((16, 16, 4), L / 16, [(lo, hi)])
+    flow = AMRFlow(hier, ti.f64, 1000.0, 1000.0 * amr_tgv.NU)
+    flow.set_velocity(amr_tgv.exact(0.0))
+    for _ in range(2):
+        flow.step(0.25 * hier.finest.h / 2)
+    return [u.to_numpy() for lf in flow.levels for u in lf.u]
+
+
+def test_block_pool_kernels_agree_serial_and_threaded():
+    """The block-pool kernels compile serial loops on one thread and parallel ones on two:
+    every loop writes each entry once from values no other iteration of it writes (ghost
+    rows, red-black colours, per-block sums), so both give the same numbers up to the
+    compiler's rounding (the two loop forms are optimised apart: 6e-17 here, on velocities of
+    order 1)."""
+    threaded = _amr_tgv_steps(2)
+    serial = _amr_tgv_steps(1)
+    tifish.init(arch="cpu", precision="f64", quiet=True, cpu_threads=2)
+    scale = max(np.abs(b).max() for b in serial)
+    assert scale > 0.5
+    for a, b in zip(threaded, serial):
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-13 * scale)

@@ -10,6 +10,8 @@ and `tifish.amr.transfer`.
 """
 import taichi as ti
 
+from tifish.kernels.threads import serial
+
 nd = ti.types.ndarray()
 
 
@@ -28,6 +30,7 @@ def nb_sum(x: ti.template(), idx, n):
 def ghost_copy(x: nd, rows: nd, src: nd, weight: nd):
     """x[rows[r]] = weight[r] · x[src[r]]: the ghost rows that copy one value of the level
     (neighbour blocks, periodic images, wall mirrors), most of them."""
+    ti.loop_config(serialize=ti.static(serial()))
     for r in range(rows.shape[0]):
         x[rows[r]] = weight[r] * x[src[r]]
 
@@ -38,6 +41,7 @@ def ghost_fill(x: nd, parent: nd, rows: nd, ptr: nd, src: nd, weight: nd,
     """x[rows[r]] = Σ_e weight[e] · (x[src[e]] if src[e] ≥ 0 else parent[-1 - src[e]] ·
     parent_scale) over the entries e of row r (CSR ``ptr``; one index per entry, the
     parent's coded negative, so a fill reads a quarter fewer bytes than with a flag)."""
+    ti.loop_config(serialize=ti.static(serial()))
     for r in range(rows.shape[0]):
         acc = x[0] * 0.0
         for e in range(ptr[r], ptr[r + 1]):
@@ -52,6 +56,7 @@ def ghost_fill(x: nd, parent: nd, rows: nd, ptr: nd, src: nd, weight: nd,
 @ti.kernel
 def laplacian(x: nd, out: nd, nb: ti.i32, B: ti.i32, n: ti.i32, g: ti.i32, inv_h2: float):
     """out = ∇²x (7 points) on the interior cells (ghosts filled)."""
+    ti.loop_config(serialize=ti.static(serial()))
     for s, i, j in ti.ndrange(nb, B, B):
         for k in range(B):
             idx = cell(s, i, j, k, n, g)
@@ -62,6 +67,7 @@ def laplacian(x: nd, out: nd, nb: ti.i32, B: ti.i32, n: ti.i32, g: ti.i32, inv_h
 def residual(x: nd, rhs: nd, out: nd, nb: ti.i32, B: ti.i32, n: ti.i32, g: ti.i32,
              inv_h2: float):
     """out = rhs - ∇²x on the interior cells."""
+    ti.loop_config(serialize=ti.static(serial()))
     for s, i, j in ti.ndrange(nb, B, B):
         for k in range(B):
             idx = cell(s, i, j, k, n, g)
@@ -74,6 +80,7 @@ def smooth(x: nd, rhs: nd, color: ti.i32, nb: ti.i32, B: ti.i32, n: ti.i32, g: t
     """Gauss-Seidel half sweep of ∇²x = rhs on the cells with (i+j+k) % 2 == color (block
     origins are even, so this is the global colouring)."""
     half = B // 2
+    ti.loop_config(serialize=ti.static(serial()))
     for s, i, j in ti.ndrange(nb, B, B):
         k0 = (i + j + color) & 1
         for kk in range(half):
@@ -89,6 +96,7 @@ def reflux(x: nd, xp: nd, out: nd, start: nd, coarse: nd, covered: nd, fine: nd,
     direction, so each coarse cell is written once per pass."""
     rr = fine.shape[1]
     for d in ti.static(range(6)):
+        ti.loop_config(serialize=ti.static(serial()))
         for f in range(start[d], start[d + 1]):
             acc = x[0] * 0.0
             for q in range(rr):
@@ -102,6 +110,7 @@ def reflux(x: nd, xp: nd, out: nd, start: nd, coarse: nd, covered: nd, fine: nd,
 def restrict_mean(child: nd, parent: nd, pflat: nd, cflat: nd):
     """parent[pflat[m]] = mean of child[cflat[m, :]]."""
     nq = cflat.shape[1]
+    ti.loop_config(serialize=ti.static(serial()))
     for m in range(pflat.shape[0]):
         acc = child[0] * 0.0
         for q in range(nq):
@@ -112,6 +121,7 @@ def restrict_mean(child: nd, parent: nd, pflat: nd, cflat: nd):
 @ti.kernel
 def prolong_add(parent: nd, child: nd, cflat: nd, pidx: nd, weight: nd):
     """child[cflat[m]] += Σ_q weight[m, q] · parent[pidx[m, q]]."""
+    ti.loop_config(serialize=ti.static(serial()))
     for m in range(cflat.shape[0]):
         acc = child[0] * 0.0
         for q in range(8):
@@ -122,6 +132,7 @@ def prolong_add(parent: nd, child: nd, cflat: nd, pidx: nd, weight: nd):
 @ti.kernel
 def axpby(x: nd, y: nd, out: nd, a: float, b: float):
     """out = a x + b y (whole arrays)."""
+    ti.loop_config(serialize=ti.static(serial()))
     for m in range(out.shape[0]):
         out[m] = a * x[m] + b * y[m]
 
@@ -131,6 +142,7 @@ def block_dot(x: nd, y: nd, mask: nd, partial: nd, nb: ti.i32, B: ti.i32, n: ti.
               g: ti.i32):
     """partial[s] = Σ mask · x · y over the interior of block s (float64; one block per
     thread and no atomics, so every backend sums the same way)."""
+    ti.loop_config(serialize=ti.static(serial()))
     for s in range(nb):
         acc = ti.cast(0.0, ti.f64)
         for i, j, k in ti.ndrange(B, B, B):
@@ -143,6 +155,7 @@ def block_dot(x: nd, y: nd, mask: nd, partial: nd, nb: ti.i32, B: ti.i32, n: ti.
 @ti.kernel
 def block_sum(x: nd, mask: nd, partial: nd, nb: ti.i32, B: ti.i32, n: ti.i32, g: ti.i32):
     """partial[s] = Σ mask · x over the interior of block s (float64)."""
+    ti.loop_config(serialize=ti.static(serial()))
     for s in range(nb):
         acc = ti.cast(0.0, ti.f64)
         for i, j, k in ti.ndrange(B, B, B):
@@ -154,6 +167,7 @@ def block_sum(x: nd, mask: nd, partial: nd, nb: ti.i32, B: ti.i32, n: ti.i32, g:
 @ti.kernel
 def add_interior(x: nd, c: float, nb: ti.i32, B: ti.i32, n: ti.i32, g: ti.i32):
     """x += c on every interior cell."""
+    ti.loop_config(serialize=ti.static(serial()))
     for s, i, j in ti.ndrange(nb, B, B):
         for k in range(B):
             x[cell(s, i, j, k, n, g)] += c

@@ -9,6 +9,8 @@ kernel compiles once per precision.
 """
 import taichi as ti
 
+from tifish.kernels.threads import serial
+
 from tifish.kernels.advection import quick
 
 nd = ti.types.ndarray()
@@ -36,6 +38,7 @@ def own_face(c, i0, j0, k0, B):
 def divergence(u0: nd, u1: nd, u2: nd, out: nd, lay: nd, nb: ti.i32, B: ti.i32, g: ti.i32,
                inv_h: float):
     """out = ∇·u at every interior cell, 1/s."""
+    ti.loop_config(serialize=ti.static(serial()))
     for s, i0, j0 in ti.ndrange(nb, B, B):
         for k0 in range(B):
             i, j, k = i0 + g, j0 + g, k0 + g
@@ -50,6 +53,7 @@ def correct(f: nd, phi: nd, lay: nd, c: ti.template(), nb: ti.i32, B: ti.i32, g:
             coef: float):
     """f -= coef (φ[cell above] - φ[cell below]) on the own faces of component c."""
     e = unit(c)
+    ti.loop_config(serialize=ti.static(serial()))
     for s, i0, j0 in ti.ndrange(nb, B + 1, B + 1):
         for k0 in range(B + 1):
             if own_face(c, i0, j0, k0, B):
@@ -73,6 +77,7 @@ def momentum_rhs(f: nd, g1: nd, g2: nd, H: nd, lay: nd, c: ti.template(), nb: ti
     r2 = ti.static(1 + (c + 2) % 3)
     s1 = ti.Vector([lay[r1, 0], lay[r1, 1], lay[r1, 2], lay[r1, 3]])
     s2 = ti.Vector([lay[r2, 0], lay[r2, 1], lay[r2, 2], lay[r2, 3]])
+    ti.loop_config(serialize=ti.static(serial()))
     for s, i0, j0 in ti.ndrange(nb, B + 1, B + 1):
         for k0 in range(B + 1):
             if own_face(c, i0, j0, k0, B):
@@ -111,6 +116,7 @@ def ab2_update(f: nd, h_new: nd, h_old: nd, p: nd, lay: nd, c: ti.template(), nb
                B: ti.i32, g: ti.i32, a_new: float, a_old: float, g_p: float):
     """f += a_new H_new - a_old H_old - g_p (p[above] - p[below]) on the own faces of c."""
     e = unit(c)
+    ti.loop_config(serialize=ti.static(serial()))
     for s, i0, j0 in ti.ndrange(nb, B + 1, B + 1):
         for k0 in range(B + 1):
             if own_face(c, i0, j0, k0, B):
@@ -124,6 +130,7 @@ def ab2_update(f: nd, h_new: nd, h_old: nd, p: nd, lay: nd, c: ti.template(), nb
 def block_max_abs(x: nd, mask: nd, partial: nd, nb: ti.i32, B: ti.i32, n: ti.i32,
                   g: ti.i32):
     """partial[s] = max |x| over the interior cells of block s where mask ≠ 0."""
+    ti.loop_config(serialize=ti.static(serial()))
     for s in range(nb):
         m = ti.cast(0.0, ti.f64)
         for i, j, k in ti.ndrange(B, B, B):
@@ -140,6 +147,7 @@ OUTFLOW = 4
 @ti.kernel
 def side_outflow(f: nd, faces: nd, inner: nd, kinds: nd, store: nd, courant: float):
     """store = the convective outflow update f - C (f - f_inner) on outflow rows (from u^n)."""
+    ti.loop_config(serialize=ti.static(serial()))
     for r in range(faces.shape[0]):
         if kinds[r] == OUTFLOW:
             v = f[faces[r]]
@@ -149,6 +157,7 @@ def side_outflow(f: nd, faces: nd, inner: nd, kinds: nd, store: nd, courant: flo
 @ti.kernel
 def side_set(f: nd, faces: nd, store: nd):
     """Boundary faces ← their stored values (walls 0, inflow, outflow)."""
+    ti.loop_config(serialize=ti.static(serial()))
     for r in range(faces.shape[0]):
         f[faces[r]] = store[r]
 
@@ -157,6 +166,7 @@ def side_set(f: nd, faces: nd, store: nd):
 def side_flux(f: nd, faces: nd, outward: nd, kinds: nd, out: ti.template()):
     """out[0] += inward flux through non-outflow rows, out[1] += outward flux through outflow
     rows, out[2] += outflow rows (velocity × faces)."""
+    ti.loop_config(serialize=ti.static(serial()))
     for r in range(faces.shape[0]):
         v = outward[r] * f[faces[r]]
         if kinds[r] == OUTFLOW:
@@ -169,6 +179,7 @@ def side_flux(f: nd, faces: nd, outward: nd, kinds: nd, out: ti.template()):
 @ti.kernel
 def side_shift(f: nd, faces: nd, outward: nd, kinds: nd, store: nd, delta: float):
     """Outflow rows: f and store += delta outwards."""
+    ti.loop_config(serialize=ti.static(serial()))
     for r in range(faces.shape[0]):
         if kinds[r] == OUTFLOW:
             f[faces[r]] += outward[r] * delta
@@ -180,6 +191,7 @@ def block_speed_sum(u0: nd, u1: nd, u2: nd, partial: nd, lay: nd, nb: ti.i32, B:
                     g: ti.i32):
     """partial[s] = max over block s's interior cells of Σ_a max(|u_a| on the cell's two
     a-faces) (m/s, the CFL speed of `tifish.kernels.reduce.max_speed_sum`)."""
+    ti.loop_config(serialize=ti.static(serial()))
     for s in range(nb):
         m = ti.cast(0.0, ti.f64)
         for i0, j0, k0 in ti.ndrange(B, B, B):
@@ -208,6 +220,7 @@ def momentum_reflux(H: nd, uc0: nd, ua0: nd, uc1: nd, ua1: nd, dst: nd, ptr: nd,
                     idx: nd, weight: nd, inv_h0: float, inv_h1: float, nu: float):
     """H[dst[r]] += Σ_e weight[e] F_e over row r's entries, F_e = `edge_flux` on the coarse
     (level 0: uc0, ua0) or the fine (1: uc1, ua1) arrays. Rows write distinct H values."""
+    ti.loop_config(serialize=ti.static(serial()))
     for r in range(dst.shape[0]):
         acc = H[dst[r]] * 0.0
         for e in range(ptr[r], ptr[r + 1]):

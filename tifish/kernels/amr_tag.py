@@ -2,6 +2,8 @@
 regrid's refinement criterion). Array layout as in `tifish.kernels.amr_flow`."""
 import taichi as ti
 
+from tifish.kernels.threads import serial
+
 from tifish.kernels.amr_flow import at
 
 nd = ti.types.ndarray()
@@ -13,6 +15,7 @@ def cell_vorticity(u0: nd, u1: nd, u2: nd, out: nd, lay: nd, nb: ti.i32, B: ti.i
     """out = |ω| (1/s) at every interior cell: each component the mean of the curl on the
     four cell edges along it (MAC differences; every face read lies on the block's own
     faces or straight across one side, the ghosts a synchronised level holds)."""
+    ti.loop_config(serialize=ti.static(serial()))
     for s, i0, j0 in ti.ndrange(nb, B, B):
         for k0 in range(B):
             i, j, k = i0 + g, j0 + g, k0 + g

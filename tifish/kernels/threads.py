@@ -45,6 +45,15 @@ def serial_scatter() -> bool:
     return _on_cpu()
 
 
+def serial() -> bool:
+    """True when every loop should run serially: on a CPU backend with one thread, where
+    Taichi's thread pool still costs a hand-over per loop (measured here: 78 against 46 µs
+    for a launch of a 1 000-item loop, and 191 against 173 µs at 100 000 items). For
+    kernels whose item count is only known at run time (the block pools' ndarrays). Call
+    inside ``ti.static``."""
+    return _on_cpu() and _cpu["threads"] <= 1
+
+
 def one_thread(items, cost: float = LIGHT) -> bool:
     """True when a loop of ``items`` iterations (a count, or a field shape whose product is
     the count) of about ``cost`` ns each should run serially (CPU backends only). Call inside
