@@ -254,7 +254,9 @@ class AMRFlow:
                 KF.correct(lf.u[c], psi, lf.lay, c, lay.n_blocks, lay.block, lay.ghost,
                            1.0 / lay.h)
         if dt is not None:
-            self.poisson.axpby(self.p, self.psi, self.p, 1.0, self.density / dt)
+            # whole arrays: p's ghosts stay those of a synchronised field (ψ ends synchronised)
+            for p, psi in zip(self.p, self.psi):
+                K.axpby(p, psi, p, 1.0, self.density / dt)
         else:
             for x in self.psi:
                 x.fill(0)

@@ -167,10 +167,10 @@ class CompositePoisson:
             K.add_interior(x[l], -mean, lay.n_blocks, lay.block, lay.n, lay.ghost)
         return mean
 
-    @staticmethod
-    def axpby(x: list, y: list, out: list, a: float, b: float) -> None:
-        for xl, yl, ol in zip(x, y, out):
-            K.axpby(xl, yl, ol, a, b)
+    def axpby(self, x: list, y: list, out: list, a: float, b: float) -> None:
+        """out = a x + b y on every level's interior cells (ghosts: after a fill)."""
+        for xl, yl, ol, lay in zip(x, y, out, self.hier.levels):
+            K.axpby_interior(xl, yl, ol, a, b, lay.n_blocks, lay.block, lay.n, lay.ghost)
 
     # --- the composite operator ----------------------------------------------------------
     def synchronise(self, x: list, kind: str = "face") -> None:
@@ -220,10 +220,12 @@ class CompositePoisson:
 
     def vcycle(self, r: list, z: list) -> None:
         """z ≈ L⁻¹ r (one FAC V-cycle from zero)."""
-        for l, m in enumerate(self.levels):
-            K.axpby(r[l], r[l], m.rhs, 1.0, 0.0)
+        # the corrections' ghosts are filled before every read (colour fills before each half
+        # sweep, the face fill before the residual, the full fill before prolongation), so
+        # only the interiors start from zero
+        self.axpby(r, r, [m.rhs for m in self.levels], 1.0, 0.0)
         for m in self.mg:
-            m.e.fill(0)
+            K.fill_interior(m.e, 0.0, *m.args())
         for m in self.mg[:-1]:
             self._smooth(m, self.pre, 0.0)
             parent = m.ghost_parent.e if m.ghost_parent else m.e
@@ -243,8 +245,7 @@ class CompositePoisson:
             cf, pidx, w = m.prolong
             K.prolong_add(c.e, m.e, cf, pidx, w)
             self._smooth(m, self.post, 1.0)
-        for l, m in enumerate(self.levels):
-            K.axpby(m.e, m.e, z[l], 1.0, 0.0)
+        self.axpby([m.e for m in self.levels], [m.e for m in self.levels], z, 1.0, 0.0)
 
     def _bottom(self, m: _MGLevel) -> None:
         """The coarsest uniform level: Gauss-Seidel sweeps in one launch (a few cells; the

@@ -138,6 +138,18 @@ def axpby(x: nd, y: nd, out: nd, a: float, b: float):
 
 
 @ti.kernel
+def axpby_interior(x: nd, y: nd, out: nd, a: float, b: float, nb: ti.i32, B: ti.i32, n: ti.i32,
+                   g: ti.i32):
+    """out = a x + b y on the interior cells (a level array is 3.4 times its interior at
+    B = 8 with two ghost layers: the solver's vectors need their ghosts only after a fill)."""
+    ti.loop_config(serialize=ti.static(serial()))
+    for s, i, j in ti.ndrange(nb, B, B):
+        for k in range(B):
+            idx = cell(s, i, j, k, n, g)
+            out[idx] = a * x[idx] + b * y[idx]
+
+
+@ti.kernel
 def block_dot(x: nd, y: nd, mask: nd, partial: nd, nb: ti.i32, B: ti.i32, n: ti.i32,
               g: ti.i32):
     """partial[s] = Σ mask · x · y over the interior of block s (float64; one block per
@@ -145,10 +157,12 @@ def block_dot(x: nd, y: nd, mask: nd, partial: nd, nb: ti.i32, B: ti.i32, n: ti.
     ti.loop_config(serialize=ti.static(serial()))
     for s in range(nb):
         acc = ti.cast(0.0, ti.f64)
-        for i, j, k in ti.ndrange(B, B, B):
-            idx = cell(s, i, j, k, n, g)
-            acc += ti.cast(mask[idx], ti.f64) * ti.cast(x[idx], ti.f64) \
-                * ti.cast(y[idx], ti.f64)
+        for i in range(B):
+            for j in range(B):
+                for k in range(B):
+                    idx = cell(s, i, j, k, n, g)
+                    acc += ti.cast(mask[idx], ti.f64) * ti.cast(x[idx], ti.f64) \
+                        * ti.cast(y[idx], ti.f64)
         partial[s] = acc
 
 
@@ -158,10 +172,21 @@ def block_sum(x: nd, mask: nd, partial: nd, nb: ti.i32, B: ti.i32, n: ti.i32, g:
     ti.loop_config(serialize=ti.static(serial()))
     for s in range(nb):
         acc = ti.cast(0.0, ti.f64)
-        for i, j, k in ti.ndrange(B, B, B):
-            idx = cell(s, i, j, k, n, g)
-            acc += ti.cast(mask[idx], ti.f64) * ti.cast(x[idx], ti.f64)
+        for i in range(B):
+            for j in range(B):
+                for k in range(B):
+                    idx = cell(s, i, j, k, n, g)
+                    acc += ti.cast(mask[idx], ti.f64) * ti.cast(x[idx], ti.f64)
         partial[s] = acc
+
+
+@ti.kernel
+def fill_interior(x: nd, c: float, nb: ti.i32, B: ti.i32, n: ti.i32, g: ti.i32):
+    """x = c on every interior cell (ghosts untouched)."""
+    ti.loop_config(serialize=ti.static(serial()))
+    for s, i, j in ti.ndrange(nb, B, B):
+        for k in range(B):
+            x[cell(s, i, j, k, n, g)] = c
 
 
 @ti.kernel
