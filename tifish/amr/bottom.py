@@ -14,6 +14,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.linalg import splu
 
+from tifish.amr import device
 from tifish.amr.ghosts import build_ghost_table, row_entries
 from tifish.amr.layout import LevelLayout
 
@@ -65,10 +66,10 @@ class DirectBottom:
     def solve(self, x, rhs) -> None:
         """x (a level array, ndarray) ← the zero-mean solution for ``rhs`` (interior cells;
         x's ghosts are left as they were)."""
-        b = self.h2 * rhs.to_numpy()[self.flat].astype(np.float64)
+        b = self.h2 * device.download(rhs).reshape(-1)[self.flat].astype(np.float64)
         b -= b.mean()
         b[0] = 0.0
         sol = self.lu.solve(b)
-        full = x.to_numpy()
+        full = device.download(x).reshape(-1)
         full[self.flat] = (sol - sol.mean()).astype(full.dtype)
-        x.from_numpy(full)
+        device.upload(x, full)

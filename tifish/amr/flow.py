@@ -306,7 +306,7 @@ class AMRFlow:
             part = self.poisson._partial[l]
             KF.block_max_abs(o, self.poisson.masks[l], part, lay.n_blocks, lay.block, lay.n,
                              lay.ghost)
-            out = max(out, float(np.max(part.to_numpy()[:lay.n_blocks])))
+            out = max(out, float(np.max(device.download(part)[:lay.n_blocks])))
         return out
 
     def max_speed_sum(self) -> float:
@@ -315,7 +315,7 @@ class AMRFlow:
         for l, (lf, lay) in enumerate(zip(self.levels, self.hier.levels)):
             part = self.poisson._partial[l]
             KF.block_speed_sum(*lf.u, part, lf.lay, lay.n_blocks, lay.block, lay.ghost)
-            out = max(out, float(np.max(part.to_numpy()[:lay.n_blocks])))
+            out = max(out, float(np.max(device.download(part)[:lay.n_blocks])))
         return out
 
     def cfl_dt(self, cfl: float = 0.3) -> float:

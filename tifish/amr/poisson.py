@@ -38,8 +38,10 @@ from tifish.kernels import amr as K
 
 
 #: Above this many cell updates per bottom solve (sweeps × cells) the coarsest level is
-#: factorised instead (about 10⁶: a 6×4×4 bottom takes 15 000, a 24×18×18 one 18 million).
-BOTTOM_SWEEP_CELLS = 1_000_000
+#: factorised instead (a 6×4×4 bottom takes 15 000, an 8×8×2 one 34 000 (1.4 ms per V-cycle
+#: here, serial; its direct solve with host copies about 0.1 ms), a 24×18×18 one 18 million;
+#: on a GPU the sweeps run on one thread).
+BOTTOM_SWEEP_CELLS = 4_000
 
 
 class CompositePoisson:
@@ -148,7 +150,7 @@ class CompositePoisson:
         for l, lay in enumerate(self.hier.levels):
             K.block_dot(x[l], y[l], self.masks[l], self._partial[l], lay.n_blocks, lay.block,
                         lay.n, lay.ghost)
-            tot += float(np.sum(self._partial[l].to_numpy()[:lay.n_blocks])) * lay.h ** 3
+            tot += float(np.sum(device.download(self._partial[l])[:lay.n_blocks])) * lay.h ** 3
         return tot
 
     def integral(self, x: list) -> float:
@@ -157,7 +159,7 @@ class CompositePoisson:
         for l, lay in enumerate(self.hier.levels):
             K.block_sum(x[l], self.masks[l], self._partial[l], lay.n_blocks, lay.block,
                         lay.n, lay.ghost)
-            tot += float(np.sum(self._partial[l].to_numpy()[:lay.n_blocks])) * lay.h ** 3
+            tot += float(np.sum(device.download(self._partial[l])[:lay.n_blocks])) * lay.h ** 3
         return tot
 
     def remove_mean(self, x: list) -> float:
