@@ -141,9 +141,13 @@ class DeviceGhosts:
         entries scaled by ``parent_scale``)."""
         from tifish.kernels import amr as K
 
-        if self.n_copy:
+        if self.n_copy and self.n_rows:     # one launch for both
+            K.fill_ghosts(x, parent, self.copy_rows, self.copy_src, self.copy_weight,
+                          self.n_copy, self.rows, self.ptr, self.src, self.weight,
+                          self.n_rows, parent_scale)
+        elif self.n_copy:
             K.ghost_copy(x, self.copy_rows, self.copy_src, self.copy_weight)
-        if self.n_rows:
+        elif self.n_rows:
             K.ghost_fill(x, parent, self.rows, self.ptr, self.src, self.weight, parent_scale)
 
 

@@ -216,9 +216,9 @@ class CompositePoisson:
             for color in (0, 1):
                 # a half sweep reads only the other colour's neighbours
                 t = m.ghosts_colour[1 - color]
-                if not t.empty:
-                    t.fill(m.e, parent, scale)
-                K.smooth(m.e, m.rhs, color, nb, B, n, g, h2)
+                K.fill_and_smooth(m.e, parent, t.copy_rows, t.copy_src, t.copy_weight,
+                                  t.n_copy, t.rows, t.ptr, t.src, t.weight, t.n_rows, scale,
+                                  m.rhs, color, nb, B, n, g, h2)
 
     def vcycle(self, r: list, z: list) -> None:
         """z ≈ L⁻¹ r (one FAC V-cycle from zero)."""

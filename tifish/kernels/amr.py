@@ -26,23 +26,20 @@ def nb_sum(x: ti.template(), idx, n):
     return x[idx - 1] + x[idx + 1] + x[idx - n] + x[idx + n] + x[idx - n * n] + x[idx + n * n]
 
 
-@ti.kernel
-def ghost_copy(x: nd, rows: nd, src: nd, weight: nd):
-    """x[rows[r]] = weight[r] · x[src[r]]: the ghost rows that copy one value of the level
-    (neighbour blocks, periodic images, wall mirrors), most of them."""
+@ti.func
+def copy_rows(x: ti.template(), rows: ti.template(), src: ti.template(),
+              weight: ti.template(), count):
     ti.loop_config(serialize=ti.static(serial()))
-    for r in range(rows.shape[0]):
+    for r in range(count):
         x[rows[r]] = weight[r] * x[src[r]]
 
 
-@ti.kernel
-def ghost_fill(x: nd, parent: nd, rows: nd, ptr: nd, src: nd, weight: nd,
-               parent_scale: float):
-    """x[rows[r]] = Σ_e weight[e] · (x[src[e]] if src[e] ≥ 0 else parent[-1 - src[e]] ·
-    parent_scale) over the entries e of row r (CSR ``ptr``; one index per entry, the
-    parent's coded negative, so a fill reads a quarter fewer bytes than with a flag)."""
+@ti.func
+def fill_rows(x: ti.template(), parent: ti.template(), rows: ti.template(),
+              ptr: ti.template(), src: ti.template(), weight: ti.template(), count,
+              parent_scale):
     ti.loop_config(serialize=ti.static(serial()))
-    for r in range(rows.shape[0]):
+    for r in range(count):
         acc = x[0] * 0.0
         for e in range(ptr[r], ptr[r + 1]):
             k = src[e]
@@ -51,6 +48,55 @@ def ghost_fill(x: nd, parent: nd, rows: nd, ptr: nd, src: nd, weight: nd,
             else:
                 acc += weight[e] * x[k]
         x[rows[r]] = acc
+
+
+@ti.func
+def smooth_colour(x: ti.template(), rhs: ti.template(), color, nb, B, n, g, h2):
+    half = B // 2
+    ti.loop_config(serialize=ti.static(serial()))
+    for s, i, j in ti.ndrange(nb, B, B):
+        k0 = (i + j + color) & 1
+        for kk in range(half):
+            idx = cell(s, i, j, 2 * kk + k0, n, g)
+            x[idx] = (nb_sum(x, idx, n) - h2 * rhs[idx]) * (1.0 / 6.0)
+
+
+@ti.kernel
+def ghost_copy(x: nd, rows: nd, src: nd, weight: nd):
+    """x[rows[r]] = weight[r] · x[src[r]]: the ghost rows that copy one value of the level
+    (neighbour blocks, periodic images, wall mirrors), most of them."""
+    copy_rows(x, rows, src, weight, rows.shape[0])
+
+
+@ti.kernel
+def ghost_fill(x: nd, parent: nd, rows: nd, ptr: nd, src: nd, weight: nd,
+               parent_scale: float):
+    """x[rows[r]] = Σ_e weight[e] · (x[src[e]] if src[e] ≥ 0 else parent[-1 - src[e]] ·
+    parent_scale) over the entries e of row r (CSR ``ptr``; one index per entry, the
+    parent's coded negative, so a fill reads a quarter fewer bytes than with a flag)."""
+    fill_rows(x, parent, rows, ptr, src, weight, rows.shape[0], parent_scale)
+
+
+@ti.kernel
+def fill_ghosts(x: nd, parent: nd, copy_to: nd, copy_src: nd, copy_weight: nd,
+                n_copy: ti.i32, rows: nd, ptr: nd, src: nd, weight: nd, n_rows: ti.i32,
+                parent_scale: float):
+    """`ghost_copy` (n_copy rows) then `ghost_fill` (n_rows) in one launch."""
+    copy_rows(x, copy_to, copy_src, copy_weight, n_copy)
+    fill_rows(x, parent, rows, ptr, src, weight, n_rows, parent_scale)
+
+
+@ti.kernel
+def fill_and_smooth(x: nd, parent: nd, copy_to: nd, copy_src: nd, copy_weight: nd,
+                    n_copy: ti.i32, rows: nd, ptr: nd, src: nd, weight: nd, n_rows: ti.i32,
+                    parent_scale: float, rhs: nd, color: ti.i32, nb: ti.i32, B: ti.i32,
+                    n: ti.i32, g: ti.i32, h2: float):
+    """`ghost_copy` (n_copy rows), `ghost_fill` (n_rows) and a `smooth` half sweep in one
+    launch (its loops run in order): the V-cycle's half sweeps cost three launches each
+    otherwise, and on levels of a few thousand cells the launches are most of the time."""
+    copy_rows(x, copy_to, copy_src, copy_weight, n_copy)
+    fill_rows(x, parent, rows, ptr, src, weight, n_rows, parent_scale)
+    smooth_colour(x, rhs, color, nb, B, n, g, h2)
 
 
 @ti.kernel
@@ -72,20 +118,6 @@ def residual(x: nd, rhs: nd, out: nd, nb: ti.i32, B: ti.i32, n: ti.i32, g: ti.i3
         for k in range(B):
             idx = cell(s, i, j, k, n, g)
             out[idx] = rhs[idx] - (nb_sum(x, idx, n) - 6.0 * x[idx]) * inv_h2
-
-
-@ti.kernel
-def smooth(x: nd, rhs: nd, color: ti.i32, nb: ti.i32, B: ti.i32, n: ti.i32, g: ti.i32,
-           h2: float):
-    """Gauss-Seidel half sweep of ∇²x = rhs on the cells with (i+j+k) % 2 == color (block
-    origins are even, so this is the global colouring)."""
-    half = B // 2
-    ti.loop_config(serialize=ti.static(serial()))
-    for s, i, j in ti.ndrange(nb, B, B):
-        k0 = (i + j + color) & 1
-        for kk in range(half):
-            idx = cell(s, i, j, 2 * kk + k0, n, g)
-            x[idx] = (nb_sum(x, idx, n) - h2 * rhs[idx]) * (1.0 / 6.0)
 
 
 @ti.kernel
