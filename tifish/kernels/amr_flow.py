@@ -22,45 +22,51 @@ def at(lay: ti.template(), row, s, i, j, k):
 
 
 @ti.func
+def strides(lay: ti.template(), row):
+    """Row ``row`` of ``lay`` as a vector (read once per kernel: ndarray reads inside a loop
+    are not hoisted, and `at` inside a loop reads four per access)."""
+    return ti.Vector([lay[row, 0], lay[row, 1], lay[row, 2], lay[row, 3]])
+
+
+@ti.func
+def flat(st, s, i, j, k):
+    return s * st[0] + i * st[1] + j * st[2] + k * st[3]
+
+
+@ti.func
 def unit(c):
     """The unit vector along runtime axis c (no dynamic indexing of local vectors)."""
     return ti.Vector([ti.select(c == 0, 1, 0), ti.select(c == 1, 1, 0),
                       ti.select(c == 2, 1, 0)])
 
 
-@ti.func
-def own_face(c, i0, j0, k0, B):
-    """(i0, j0, k0) ∈ [0, B]³ is an own face of component c: B+1 planes along c, B across."""
-    return ((i0 < B) | (c == 0)) & ((j0 < B) | (c == 1)) & ((k0 < B) | (c == 2))
-
-
 @ti.kernel
 def divergence(u0: nd, u1: nd, u2: nd, out: nd, lay: nd, nb: ti.i32, B: ti.i32, g: ti.i32,
                inv_h: float):
     """out = ∇·u at every interior cell, 1/s."""
+    sc, s0, s1, s2 = strides(lay, 0), strides(lay, 1), strides(lay, 2), strides(lay, 3)
     ti.loop_config(serialize=ti.static(serial()))
     for s, i0, j0 in ti.ndrange(nb, B, B):
         for k0 in range(B):
             i, j, k = i0 + g, j0 + g, k0 + g
-            d = (u0[at(lay, 1, s, i + 1, j, k)] - u0[at(lay, 1, s, i, j, k)]
-                 + u1[at(lay, 2, s, i, j + 1, k)] - u1[at(lay, 2, s, i, j, k)]
-                 + u2[at(lay, 3, s, i, j, k + 1)] - u2[at(lay, 3, s, i, j, k)])
-            out[at(lay, 0, s, i, j, k)] = d * inv_h
+            f0, f1, f2 = flat(s0, s, i, j, k), flat(s1, s, i, j, k), flat(s2, s, i, j, k)
+            d = (u0[f0 + s0[1]] - u0[f0] + u1[f1 + s1[2]] - u1[f1] + u2[f2 + s2[3]] - u2[f2])
+            out[flat(sc, s, i, j, k)] = d * inv_h
 
 
 @ti.kernel
 def correct(f: nd, phi: nd, lay: nd, c: ti.template(), nb: ti.i32, B: ti.i32, g: ti.i32,
             coef: float):
     """f -= coef (φ[cell above] - φ[cell below]) on the own faces of component c."""
-    e = unit(c)
+    ec = ti.static([1 if d == c else 0 for d in range(3)])
+    sc, sf = strides(lay, 0), strides(lay, 1 + c)
+    below = sc[1 + c]
     ti.loop_config(serialize=ti.static(serial()))
-    for s, i0, j0 in ti.ndrange(nb, B + 1, B + 1):
-        for k0 in range(B + 1):
-            if own_face(c, i0, j0, k0, B):
-                i, j, k = i0 + g, j0 + g, k0 + g
-                up = phi[at(lay, 0, s, i, j, k)]
-                dn = phi[at(lay, 0, s, i - e[0], j - e[1], k - e[2])]
-                f[at(lay, 1 + c, s, i, j, k)] -= coef * (up - dn)
+    for s, i0, j0 in ti.ndrange(nb, B + ec[0], B + ec[1]):   # the own faces: B+1 along c
+        for k0 in range(B + ec[2]):
+            i, j, k = i0 + g, j0 + g, k0 + g
+            up = flat(sc, s, i, j, k)
+            f[flat(sf, s, i, j, k)] -= coef * (phi[up] - phi[up - below])
 
 
 @ti.kernel
@@ -78,52 +84,53 @@ def momentum_rhs(f: nd, g1: nd, g2: nd, H: nd, lay: nd, c: ti.template(), nb: ti
     s1 = ti.Vector([lay[r1, 0], lay[r1, 1], lay[r1, 2], lay[r1, 3]])
     s2 = ti.Vector([lay[r2, 0], lay[r2, 1], lay[r2, 2], lay[r2, 3]])
     ti.loop_config(serialize=ti.static(serial()))
-    for s, i0, j0 in ti.ndrange(nb, B + 1, B + 1):
-        for k0 in range(B + 1):
-            if own_face(c, i0, j0, k0, B):
-                i, j, k = i0 + g, j0 + g, k0 + g
-                base = s * sf[0] + i * sf[1] + j * sf[2] + k * sf[3]
-                fc = f[base]
-                conv = fc * 0.0
-                lap = fc * 0.0
-                for t in ti.static(range(3)):
-                    a = ti.static((c + t) % 3)
-                    sa = sf[1 + a]
-                    fm1 = f[base - sa]
-                    fp1 = f[base + sa]
-                    fm2 = f[base - 2 * sa]
-                    fp2 = f[base + 2 * sa]
-                    al = fc * 0.0
-                    au = fc * 0.0
-                    if ti.static(t == 0):
-                        al = 0.5 * (fm1 + fc)
-                        au = 0.5 * (fc + fp1)
-                    else:
-                        st = s1 if ti.static(t == 1) else s2
-                        mid = s * st[0] + i * st[1] + j * st[2] + k * st[3]
-                        lo = mid - (ec[0] * st[1] + ec[1] * st[2] + ec[2] * st[3])
-                        ga = ti.static(g1 if t == 1 else g2)
-                        sg = st[1 + a]
-                        al = 0.5 * (ga[lo] + ga[mid])
-                        au = 0.5 * (ga[lo + sg] + ga[mid + sg])
-                    conv += au * quick(fm1, fc, fp1, fp2, au) - al * quick(fm2, fm1, fc, fp1, al)
-                    lap += fp1 + fm1 - 2.0 * fc
-                H[base] = (nu * inv_h * lap - conv) * inv_h
+    for s, i0, j0 in ti.ndrange(nb, B + ec[0], B + ec[1]):   # the own faces of c
+        for k0 in range(B + ec[2]):
+            i, j, k = i0 + g, j0 + g, k0 + g
+            base = s * sf[0] + i * sf[1] + j * sf[2] + k * sf[3]
+            fc = f[base]
+            conv = fc * 0.0
+            lap = fc * 0.0
+            for t in ti.static(range(3)):
+                a = ti.static((c + t) % 3)
+                sa = sf[1 + a]
+                fm1 = f[base - sa]
+                fp1 = f[base + sa]
+                fm2 = f[base - 2 * sa]
+                fp2 = f[base + 2 * sa]
+                al = fc * 0.0
+                au = fc * 0.0
+                if ti.static(t == 0):
+                    al = 0.5 * (fm1 + fc)
+                    au = 0.5 * (fc + fp1)
+                else:
+                    st = s1 if ti.static(t == 1) else s2
+                    mid = s * st[0] + i * st[1] + j * st[2] + k * st[3]
+                    lo = mid - (ec[0] * st[1] + ec[1] * st[2] + ec[2] * st[3])
+                    ga = ti.static(g1 if t == 1 else g2)
+                    sg = st[1 + a]
+                    al = 0.5 * (ga[lo] + ga[mid])
+                    au = 0.5 * (ga[lo + sg] + ga[mid + sg])
+                conv += au * quick(fm1, fc, fp1, fp2, au) - al * quick(fm2, fm1, fc, fp1, al)
+                lap += fp1 + fm1 - 2.0 * fc
+            H[base] = (nu * inv_h * lap - conv) * inv_h
 
 
 @ti.kernel
 def ab2_update(f: nd, h_new: nd, h_old: nd, p: nd, lay: nd, c: ti.template(), nb: ti.i32,
                B: ti.i32, g: ti.i32, a_new: float, a_old: float, g_p: float):
     """f += a_new H_new - a_old H_old - g_p (p[above] - p[below]) on the own faces of c."""
-    e = unit(c)
+    ec = ti.static([1 if d == c else 0 for d in range(3)])
+    sc, sf = strides(lay, 0), strides(lay, 1 + c)
+    below = sc[1 + c]
     ti.loop_config(serialize=ti.static(serial()))
-    for s, i0, j0 in ti.ndrange(nb, B + 1, B + 1):
-        for k0 in range(B + 1):
-            if own_face(c, i0, j0, k0, B):
-                i, j, k = i0 + g, j0 + g, k0 + g
-                idx = at(lay, 1 + c, s, i, j, k)
-                dp = p[at(lay, 0, s, i, j, k)] - p[at(lay, 0, s, i - e[0], j - e[1], k - e[2])]
-                f[idx] += a_new * h_new[idx] - a_old * h_old[idx] - g_p * dp
+    for s, i0, j0 in ti.ndrange(nb, B + ec[0], B + ec[1]):
+        for k0 in range(B + ec[2]):
+            i, j, k = i0 + g, j0 + g, k0 + g
+            idx = flat(sf, s, i, j, k)
+            up = flat(sc, s, i, j, k)
+            dp = p[up] - p[up - below]
+            f[idx] += a_new * h_new[idx] - a_old * h_old[idx] - g_p * dp
 
 
 @ti.kernel
@@ -191,17 +198,19 @@ def block_speed_sum(u0: nd, u1: nd, u2: nd, partial: nd, lay: nd, nb: ti.i32, B:
                     g: ti.i32):
     """partial[s] = max over block s's interior cells of Σ_a max(|u_a| on the cell's two
     a-faces) (m/s, the CFL speed of `tifish.kernels.reduce.max_speed_sum`)."""
+    s0, s1, s2 = strides(lay, 1), strides(lay, 2), strides(lay, 3)
     ti.loop_config(serialize=ti.static(serial()))
     for s in range(nb):
         m = ti.cast(0.0, ti.f64)
-        for i0, j0, k0 in ti.ndrange(B, B, B):
-            i, j, k = i0 + g, j0 + g, k0 + g
-            v = (ti.max(ti.abs(u0[at(lay, 1, s, i, j, k)]), ti.abs(u0[at(lay, 1, s, i + 1, j, k)]))
-                 + ti.max(ti.abs(u1[at(lay, 2, s, i, j, k)]),
-                          ti.abs(u1[at(lay, 2, s, i, j + 1, k)]))
-                 + ti.max(ti.abs(u2[at(lay, 3, s, i, j, k)]),
-                          ti.abs(u2[at(lay, 3, s, i, j, k + 1)])))
-            m = ti.max(m, ti.cast(v, ti.f64))
+        for i0 in range(B):
+            for j0 in range(B):
+                for k0 in range(B):
+                    i, j, k = i0 + g, j0 + g, k0 + g
+                    f0, f1, f2 = flat(s0, s, i, j, k), flat(s1, s, i, j, k), flat(s2, s, i, j, k)
+                    v = (ti.max(ti.abs(u0[f0]), ti.abs(u0[f0 + s0[1]]))
+                         + ti.max(ti.abs(u1[f1]), ti.abs(u1[f1 + s1[2]]))
+                         + ti.max(ti.abs(u2[f2]), ti.abs(u2[f2 + s2[3]])))
+                    m = ti.max(m, ti.cast(v, ti.f64))
         partial[s] = m
 
 
