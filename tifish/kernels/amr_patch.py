@@ -10,7 +10,7 @@ nd = ti.types.ndarray()
 def gather(dense: ti.template(), pool: nd, table: nd):
     """dense[I] = pool[table[I]], 0 where table[I] < 0 (the level does not hold I)."""
     ti.loop_config(serialize=ti.static(serial()))
-    for I in ti.grouped(dense):
+    for I in ti.grouped(ti.ndrange(*dense.shape)):   # a range-for: it can be serialised
         idx = table[I]
         dense[I] = ti.select(idx >= 0, pool[ti.max(idx, 0)], 0.0)
 
@@ -19,7 +19,7 @@ def gather(dense: ti.template(), pool: nd, table: nd):
 def scatter(dense: ti.template(), pool: nd, table: nd):
     """pool[table[I]] = dense[I] where table[I] ≥ 0 (each pool entry appears once)."""
     ti.loop_config(serialize=ti.static(serial()))
-    for I in ti.grouped(dense):
+    for I in ti.grouped(ti.ndrange(*dense.shape)):   # a range-for: it can be serialised
         idx = table[I]
         if idx >= 0:
             pool[idx] = dense[I]
