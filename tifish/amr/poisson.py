@@ -329,7 +329,8 @@ class CompositePoisson:
         ``min_cycles``)."""
         self.remove_mean(b)
         r, z = self._scratch_pair()
-        target = max(rtol * math.sqrt(self.dot(b, b)), atol)
+        # the time step gives an absolute tolerance (rtol 0): no norm of b to take
+        target = max(rtol * math.sqrt(self.dot(b, b)), atol) if rtol > 0 else atol
         res = self.residual_norm(x, b, r)
         if target < 1e-4 * res:
             # a deep solve: BiCGStab's two V-cycles per iteration reduce the residual more per

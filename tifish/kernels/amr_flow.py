@@ -87,13 +87,13 @@ def momentum_rhs(f: nd, g1: nd, g2: nd, H: nd, lay: nd, c: ti.template(), nb: ti
     for s, i0, j0 in ti.ndrange(nb, B + ec[0], B + ec[1]):   # the own faces of c
         for k0 in range(B + ec[2]):
             i, j, k = i0 + g, j0 + g, k0 + g
-            base = s * sf[0] + i * sf[1] + j * sf[2] + k * sf[3]
+            base = s * sf[0] + i * sf[1] + j * sf[2] + k   # k stride 1: face_strides
             fc = f[base]
             conv = fc * 0.0
             lap = fc * 0.0
             for t in ti.static(range(3)):
                 a = ti.static((c + t) % 3)
-                sa = sf[1 + a]
+                sa = sf[1 + a] if ti.static(a < 2) else 1
                 fm1 = f[base - sa]
                 fp1 = f[base + sa]
                 fm2 = f[base - 2 * sa]
@@ -105,10 +105,10 @@ def momentum_rhs(f: nd, g1: nd, g2: nd, H: nd, lay: nd, c: ti.template(), nb: ti
                     au = 0.5 * (fc + fp1)
                 else:
                     st = s1 if ti.static(t == 1) else s2
-                    mid = s * st[0] + i * st[1] + j * st[2] + k * st[3]
-                    lo = mid - (ec[0] * st[1] + ec[1] * st[2] + ec[2] * st[3])
+                    mid = s * st[0] + i * st[1] + j * st[2] + k
+                    lo = mid - (ec[0] * st[1] + ec[1] * st[2] + ec[2])
                     ga = ti.static(g1 if t == 1 else g2)
-                    sg = st[1 + a]
+                    sg = st[1 + a] if ti.static(a < 2) else 1
                     al = 0.5 * (ga[lo] + ga[mid])
                     au = 0.5 * (ga[lo + sg] + ga[mid + sg])
                 conv += au * quick(fm1, fc, fp1, fp2, au) - al * quick(fm2, fm1, fc, fp1, al)
