@@ -55,6 +55,8 @@ class LevelFlow:
                   for c in range(3)]
         n = layout.n
         rows = [(n ** 3, n * n, n, 1)] + [face_strides(layout, c) for c in range(3)]
+        # the flow kernels (`kernels.amr_flow.flat`) take the k stride as 1
+        assert all(r[3] == 1 for r in rows)
         self.lay = device.index_array(np.asarray(rows))
         self.ghosts = [None] * 3
         self.restrict = [None] * 3

@@ -18,7 +18,7 @@ nd = ti.types.ndarray()
 
 @ti.func
 def at(lay: ti.template(), row, s, i, j, k):
-    return s * lay[row, 0] + i * lay[row, 1] + j * lay[row, 2] + k * lay[row, 3]
+    return s * lay[row, 0] + i * lay[row, 1] + j * lay[row, 2] + k   # k stride: 1
 
 
 @ti.func
@@ -30,14 +30,9 @@ def strides(lay: ti.template(), row):
 
 @ti.func
 def flat(st, s, i, j, k):
-    return s * st[0] + i * st[1] + j * st[2] + k * st[3]
-
-
-@ti.func
-def unit(c):
-    """The unit vector along runtime axis c (no dynamic indexing of local vectors)."""
-    return ti.Vector([ti.select(c == 0, 1, 0), ti.select(c == 1, 1, 0),
-                      ti.select(c == 2, 1, 0)])
+    # every row's k stride is 1 (cells and `face_strides`): a constant offset lets the
+    # k loop compile with known offsets
+    return s * st[0] + i * st[1] + j * st[2] + k
 
 
 @ti.kernel
@@ -50,20 +45,41 @@ def divergence(u0: nd, u1: nd, u2: nd, out: nd, lay: nd, nb: ti.i32, B: ti.i32, 
         for k0 in range(B):
             i, j, k = i0 + g, j0 + g, k0 + g
             f0, f1, f2 = flat(s0, s, i, j, k), flat(s1, s, i, j, k), flat(s2, s, i, j, k)
-            d = (u0[f0 + s0[1]] - u0[f0] + u1[f1 + s1[2]] - u1[f1] + u2[f2 + s2[3]] - u2[f2])
+            d = (u0[f0 + s0[1]] - u0[f0] + u1[f1 + s1[2]] - u1[f1] + u2[f2 + 1] - u2[f2])
             out[flat(sc, s, i, j, k)] = d * inv_h
+
+
+# The own faces of component c: B + 1 planes along c, B across. Each block holds its upper
+# c-face, which is also the next block's lower one; both copies must come out bitwise equal.
+# So the innermost loop never runs along c: a loop of B + 1 along c would be compiled into a
+# vector body and a scalar tail that round differently (k = 0 and k = B would differ in the
+# last bit). For c = 2 the inner loop runs along j instead of k.
+def face_extents(c: int) -> tuple[int, int]:
+    """Extra planes (0 or 1) of the outer loop's two face axes (i, j; i, k for c = 2)."""
+    return (1 if c == 0 else 0), (1 if c in (1, 2) else 0)
+
+
+@ti.func
+def face_ijk(c: ti.template(), a, b, q):
+    """(i0, j0, k0) of the loop indices: for s, a, b in ti.ndrange(nb, B + e0, B + e1)
+    (`face_extents`), for q in range(B)."""
+    i0, j0, k0 = a, b, q
+    if ti.static(c == 2):
+        i0, j0, k0 = a, q, b
+    return i0, j0, k0
 
 
 @ti.kernel
 def correct(f: nd, phi: nd, lay: nd, c: ti.template(), nb: ti.i32, B: ti.i32, g: ti.i32,
             coef: float):
     """f -= coef (φ[cell above] - φ[cell below]) on the own faces of component c."""
-    ec = ti.static([1 if d == c else 0 for d in range(3)])
     sc, sf = strides(lay, 0), strides(lay, 1 + c)
-    below = sc[1 + c]
+    below = sc[1 + c] if ti.static(c < 2) else 1
+    e0, e1 = ti.static(face_extents(c))
     ti.loop_config(serialize=ti.static(serial()))
-    for s, i0, j0 in ti.ndrange(nb, B + ec[0], B + ec[1]):   # the own faces: B+1 along c
-        for k0 in range(B + ec[2]):
+    for s, a, b in ti.ndrange(nb, B + e0, B + e1):
+        for q in range(B):
+            i0, j0, k0 = face_ijk(c, a, b, q)
             i, j, k = i0 + g, j0 + g, k0 + g
             up = flat(sc, s, i, j, k)
             f[flat(sf, s, i, j, k)] -= coef * (phi[up] - phi[up - below])
@@ -75,19 +91,19 @@ def momentum_rhs(f: nd, g1: nd, g2: nd, H: nd, lay: nd, c: ti.template(), nb: ti
     """H = -∇·(u u_c) + ν∇²u_c (m/s²) on the own faces of component c; f = u_c, g1 and g2
     the components c+1 and c+2 (mod 3). The same discretisation as the uniform solver's
     `advection.rhs_at`: central advecting velocities, QUICK face values."""
-    rc = ti.static(1 + c)
     ec = ti.static([1 if d == c else 0 for d in range(3)])
-    # the strides, read once (ndarray reads inside the loop are not hoisted)
-    sf = ti.Vector([lay[rc, 0], lay[rc, 1], lay[rc, 2], lay[rc, 3]])
-    r1 = ti.static(1 + (c + 1) % 3)
-    r2 = ti.static(1 + (c + 2) % 3)
-    s1 = ti.Vector([lay[r1, 0], lay[r1, 1], lay[r1, 2], lay[r1, 3]])
-    s2 = ti.Vector([lay[r2, 0], lay[r2, 1], lay[r2, 2], lay[r2, 3]])
+    # the strides, read once (ndarray reads inside the loop are not hoisted); the k stride
+    # is 1 (`face_strides`), a constant, so the inner loop compiles with known offsets
+    sf = strides(lay, 1 + c)
+    s1 = strides(lay, 1 + (c + 1) % 3)
+    s2 = strides(lay, 1 + (c + 2) % 3)
+    e0, e1 = ti.static(face_extents(c))
     ti.loop_config(serialize=ti.static(serial()))
-    for s, i0, j0 in ti.ndrange(nb, B + ec[0], B + ec[1]):   # the own faces of c
-        for k0 in range(B + ec[2]):
+    for s, a0, b0 in ti.ndrange(nb, B + e0, B + e1):
+        for q in range(B):
+            i0, j0, k0 = face_ijk(c, a0, b0, q)
             i, j, k = i0 + g, j0 + g, k0 + g
-            base = s * sf[0] + i * sf[1] + j * sf[2] + k   # k stride 1: face_strides
+            base = flat(sf, s, i, j, k)
             fc = f[base]
             conv = fc * 0.0
             lap = fc * 0.0
@@ -105,8 +121,8 @@ def momentum_rhs(f: nd, g1: nd, g2: nd, H: nd, lay: nd, c: ti.template(), nb: ti
                     au = 0.5 * (fc + fp1)
                 else:
                     st = s1 if ti.static(t == 1) else s2
-                    mid = s * st[0] + i * st[1] + j * st[2] + k
-                    lo = mid - (ec[0] * st[1] + ec[1] * st[2] + ec[2])
+                    mid = flat(st, s, i, j, k)
+                    lo = mid - (st[1 + c] if ti.static(c < 2) else 1)
                     ga = ti.static(g1 if t == 1 else g2)
                     sg = st[1 + a] if ti.static(a < 2) else 1
                     al = 0.5 * (ga[lo] + ga[mid])
@@ -120,12 +136,13 @@ def momentum_rhs(f: nd, g1: nd, g2: nd, H: nd, lay: nd, c: ti.template(), nb: ti
 def ab2_update(f: nd, h_new: nd, h_old: nd, p: nd, lay: nd, c: ti.template(), nb: ti.i32,
                B: ti.i32, g: ti.i32, a_new: float, a_old: float, g_p: float):
     """f += a_new H_new - a_old H_old - g_p (p[above] - p[below]) on the own faces of c."""
-    ec = ti.static([1 if d == c else 0 for d in range(3)])
     sc, sf = strides(lay, 0), strides(lay, 1 + c)
-    below = sc[1 + c]
+    below = sc[1 + c] if ti.static(c < 2) else 1
+    e0, e1 = ti.static(face_extents(c))
     ti.loop_config(serialize=ti.static(serial()))
-    for s, i0, j0 in ti.ndrange(nb, B + ec[0], B + ec[1]):
-        for k0 in range(B + ec[2]):
+    for s, a, b in ti.ndrange(nb, B + e0, B + e1):
+        for q in range(B):
+            i0, j0, k0 = face_ijk(c, a, b, q)
             i, j, k = i0 + g, j0 + g, k0 + g
             idx = flat(sf, s, i, j, k)
             up = flat(sc, s, i, j, k)
@@ -209,7 +226,7 @@ def block_speed_sum(u0: nd, u1: nd, u2: nd, partial: nd, lay: nd, nb: ti.i32, B:
                     f0, f1, f2 = flat(s0, s, i, j, k), flat(s1, s, i, j, k), flat(s2, s, i, j, k)
                     v = (ti.max(ti.abs(u0[f0]), ti.abs(u0[f0 + s0[1]]))
                          + ti.max(ti.abs(u1[f1]), ti.abs(u1[f1 + s1[2]]))
-                         + ti.max(ti.abs(u2[f2]), ti.abs(u2[f2 + s2[3]])))
+                         + ti.max(ti.abs(u2[f2]), ti.abs(u2[f2 + 1])))
                     m = ti.max(m, ti.cast(v, ti.f64))
         partial[s] = m
 
