@@ -7,6 +7,7 @@ import numpy as np
 import taichi as ti
 
 from tifish.amr.ghosts import GhostTable, row_entries
+from tifish.amr.replay import direct as _direct
 from tifish.amr.layout import LevelLayout
 from tifish.amr.transfer import RefluxTable
 
@@ -136,19 +137,22 @@ class DeviceGhosts:
         self.src = index_array(np.where(t.from_parent[ent] != 0, -1 - t.src[ent], t.src[ent]))
         self.weight = real_array(t.weight[ent], dtype)
 
-    def fill(self, x, parent, parent_scale: float) -> None:
+    def fill(self, x, parent, parent_scale: float, launch=None) -> None:
         """Fill the ghosts of level array ``x`` (``parent``: its coarser level's array; its
-        entries scaled by ``parent_scale``)."""
+        entries scaled by ``parent_scale``). launch: how kernels are launched (default now;
+        a `tifish.amr.replay.Launches` records them)."""
         from tifish.kernels import amr as K
 
+        launch = _direct if launch is None else launch
         if self.n_copy and self.n_rows:     # one launch for both
-            K.fill_ghosts(x, parent, self.copy_rows, self.copy_src, self.copy_weight,
-                          self.n_copy, self.rows, self.ptr, self.src, self.weight,
-                          self.n_rows, parent_scale)
+            launch(K.fill_ghosts, x, parent, self.copy_rows, self.copy_src, self.copy_weight,
+                   self.n_copy, self.rows, self.ptr, self.src, self.weight, self.n_rows,
+                   parent_scale)
         elif self.n_copy:
-            K.ghost_copy(x, self.copy_rows, self.copy_src, self.copy_weight)
+            launch(K.ghost_copy, x, self.copy_rows, self.copy_src, self.copy_weight)
         elif self.n_rows:
-            K.ghost_fill(x, parent, self.rows, self.ptr, self.src, self.weight, parent_scale)
+            launch(K.ghost_fill, x, parent, self.rows, self.ptr, self.src, self.weight,
+                   parent_scale)
 
 
 class DeviceReflux:

@@ -23,6 +23,7 @@ sweeps with the coarse correction in the ghosts.
 from __future__ import annotations
 
 import math
+from functools import partial
 
 import numpy as np
 import taichi as ti
@@ -34,6 +35,8 @@ from tifish.amr.poisson_tables import composite_tables, level_jobs
 from tifish.amr.hierarchy import Hierarchy
 from tifish.amr.layout import LevelLayout
 from tifish.amr.mg_level import MGLevel as _MGLevel, coarse_chain
+from tifish.amr import sequences as S
+from tifish.amr.replay import Launches, direct
 from tifish.kernels import amr as K
 
 
@@ -174,91 +177,55 @@ class CompositePoisson:
         for xl, yl, ol, lay in zip(x, y, out, self.hier.levels):
             K.axpby_interior(xl, yl, ol, a, b, lay.n_blocks, lay.block, lay.n, lay.ghost)
 
-    # --- the composite operator ----------------------------------------------------------
+    # --- the composite operator (launch sequences: `tifish.amr.sequences`) --------------
+    #: replay the solver's launch sequences from compiled graphs (`tifish.amr.replay`): a
+    #: V-cycle is about 100 launches, each ~10 µs so instead of 50-150 µs from Python; the
+    #: same kernels in the same order, so the same numbers
+    replay = True
+
+    def _run(self, key: str, body, **vectors) -> None:
+        """``body(self, launch, **vectors)`` (a `tifish.amr.sequences` function; vectors:
+        name → list of level arrays), replayed from a graph recorded once per ``key``."""
+        if not self.replay:
+            body(self, direct, **vectors)
+            return
+        graphs = self.__dict__.setdefault("_graphs", {})
+        if key not in graphs:
+            # placeholders stand for the vectors while recording: the graph's inputs
+            pool = self.__dict__.setdefault("_placeholders", [])
+            while len(pool) < len(vectors):
+                pool.append(self.new_vector())
+            ph = dict(zip(vectors, pool))
+            rec = Launches({f"{k}{l}": a for k, vec in ph.items() for l, a in enumerate(vec)})
+            body(self, rec, **ph)
+            graphs[key] = rec.compile()
+        graphs[key].run(**{f"{k}{l}": a for k, vec in vectors.items()
+                           for l, a in enumerate(vec)})
+
     def synchronise(self, x: list, kind: str = "face") -> None:
         """Covered cells ← mean of their children (finest first), then ghosts (coarsest
         first), so every level's stencil sees the composite field."""
-        for l in range(self.hier.n_levels - 1, 0, -1):
-            pflat, cflat = self.covered_by[l]
-            K.restrict_mean(x[l], x[l - 1], pflat, cflat)
-        for l in range(self.hier.n_levels):
-            self._fill(self.levels[l], x[l], x[l - 1] if l else x[l], kind, 1.0)
+        self._run(f"synchronise {kind}", partial(S.synchronise, kind=kind), x=x)
 
     def apply(self, x: list, out: list) -> None:
         """out = L x on the composite grid (covered cells of ``x`` are overwritten)."""
-        self.synchronise(x)
-        for l, lay in enumerate(self.hier.levels):
-            K.laplacian(x[l], out[l], lay.n_blocks, lay.block, lay.n, lay.ghost,
-                        1.0 / lay.h ** 2)
-        for l in range(1, self.hier.n_levels):
-            t = self.reflux_r[l]
-            if t is not None:
-                K.reflux(x[l], x[l - 1], out[l - 1], t.start, t.coarse, t.covered, t.fine,
-                         t.ghost, self.hier.levels[l].h, self.hier.levels[l - 1].h, 1.0)
+        self._run("apply", S.apply, x=x, out=out)
 
     def residual_norm(self, x: list, b: list, r: list) -> float:
         """r = b - L x; returns √(Σ r² h³) over the composite grid."""
-        self.apply(x, r)
-        self.axpby(b, r, r, 1.0, -1.0)
-        return math.sqrt(max(self.dot(r, r), 0.0))
+        self._run("residual", S.residual, x=x, b=b, r=r)
+        tot = sum(float(np.sum(device.download(self._partial[l])[:lay.n_blocks])) * lay.h ** 3
+                  for l, lay in enumerate(self.hier.levels))
+        return math.sqrt(max(tot, 0.0))
 
     # --- the preconditioner --------------------------------------------------------------
-    def _fill(self, m: _MGLevel, x, parent, kind: str, scale: float) -> None:
-        t = m.ghosts_face if kind == "face" else m.ghosts_all
-        if not t.empty:
-            t.fill(x, parent, scale)
-
-    def _smooth(self, m: _MGLevel, sweeps: int, scale: float) -> None:
-        parent = m.ghost_parent.e if m.ghost_parent else m.e
-        nb, B, n, g = m.args()
-        h2 = m.layout.h ** 2
-        for _ in range(sweeps):
-            for color in (0, 1):
-                # a half sweep reads only the other colour's neighbours
-                t = m.ghosts_colour[1 - color]
-                K.fill_and_smooth(m.e, parent, t.copy_rows, t.copy_src, t.copy_weight,
-                                  t.n_copy, t.rows, t.ptr, t.src, t.weight, t.n_rows, scale,
-                                  m.rhs, color, nb, B, n, g, h2)
-
     def vcycle(self, r: list, z: list) -> None:
-        """z ≈ L⁻¹ r (one FAC V-cycle from zero)."""
-        # the corrections' ghosts are filled before every read (colour fills before each half
-        # sweep, the face fill before the residual, the full fill before prolongation), so
-        # only the interiors start from zero
-        self.axpby(r, r, [m.rhs for m in self.levels], 1.0, 0.0)
-        for m in self.mg:
-            K.fill_interior(m.e, 0.0, *m.args())
-        for m in self.mg[:-1]:
-            self._smooth(m, self.pre, 0.0)
-            parent = m.ghost_parent.e if m.ghost_parent else m.e
-            self._fill(m, m.e, parent, "face", 0.0)
-            nb, B, n, g = m.args()
-            K.residual(m.e, m.rhs, m.res, nb, B, n, g, 1.0 / m.layout.h ** 2)
-            pflat, cflat = m.restrict
-            K.restrict_mean(m.res, m.coarse.rhs, pflat, cflat)
-            if m.reflux is not None:
-                t = m.reflux
-                K.reflux(m.e, parent, m.coarse.rhs, t.start, t.coarse, t.covered, t.fine,
-                         t.ghost, m.layout.h, m.ghost_parent.layout.h, -1.0)
-        self._bottom(self.mg[-1])
-        for m in reversed(self.mg[:-1]):
-            c = m.coarse
-            self._fill(c, c.e, c.ghost_parent.e if c.ghost_parent else c.e, "all", 1.0)
-            cf, pidx, w = m.prolong
-            K.prolong_add(c.e, m.e, cf, pidx, w)
-            self._smooth(m, self.post, 1.0)
-        self.axpby([m.e for m in self.levels], [m.e for m in self.levels], z, 1.0, 0.0)
-
-    def _bottom(self, m: _MGLevel) -> None:
-        """The coarsest uniform level: Gauss-Seidel sweeps in one launch (a few cells; the
-        problem is singular and compatible, so the sweeps converge to a solution)."""
+        """z ≈ L⁻¹ r (one FAC V-cycle from zero): down to the bottom, the bottom (on the host
+        if factorised, between the two sequences), up."""
+        self._run("down", S.down, r=r)
         if self.direct_bottom is not None:
-            self.direct_bottom.solve(m.e, m.rhs)
-            return
-        t = self.bottom_ghosts
-        nb, B, n, g = m.args()
-        K.bottom_solve(m.e, m.rhs, t.rows, t.ptr, t.src, t.weight, self.bottom_sweeps,
-                       nb, B, n, g, m.layout.h ** 2)
+            self.direct_bottom.solve(self.mg[-1].e, self.mg[-1].rhs)
+        self._run("up", S.up, z=z)
 
     # --- the solve -----------------------------------------------------------------------
     def solve(self, b: list, x: list, rtol: float = 1e-10, max_iterations: int = 50,

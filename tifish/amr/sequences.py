@@ -1,0 +1,106 @@
+"""The composite Poisson solver's launch sequences (`tifish.amr.poisson`), written against a
+``launch(kernel, *args)`` callable so that they run at once (`tifish.amr.replay.direct`) or
+are recorded and replayed as a compiled graph (`tifish.amr.replay.Launches`).
+
+Each function is the same kernels in the same order either way; none branches on data, only
+on the hierarchy (which tables are empty, whether the bottom is solved on the host).
+"""
+from __future__ import annotations
+
+from tifish.kernels import amr as K
+
+
+def fill(m, x, parent, kind: str, scale: float, launch) -> None:
+    """MG level m's ghosts of x ("face" or "all"; parent entries scaled by ``scale``)."""
+    t = m.ghosts_face if kind == "face" else m.ghosts_all
+    if not t.empty:
+        t.fill(x, parent, scale, launch)
+
+
+def smooth(m, sweeps: int, scale: float, launch) -> None:
+    """``sweeps`` red-black Gauss-Seidel sweeps on m's correction, each half sweep with its
+    colour's ghost fill in the same launch."""
+    parent = m.ghost_parent.e if m.ghost_parent else m.e
+    nb, B, n, g = m.args()
+    h2 = m.layout.h ** 2
+    for _ in range(sweeps):
+        for color in (0, 1):
+            # a half sweep reads only the other colour's neighbours
+            t = m.ghosts_colour[1 - color]
+            launch(K.fill_and_smooth, m.e, parent, t.copy_rows, t.copy_src, t.copy_weight,
+                   t.n_copy, t.rows, t.ptr, t.src, t.weight, t.n_rows, scale, m.rhs,
+                   color, nb, B, n, g, h2)
+
+
+def synchronise(P, launch, x: list, kind: str = "face") -> None:
+    """Covered cells ← mean of their children (finest first), then ghosts (coarsest first)."""
+    for l in range(P.hier.n_levels - 1, 0, -1):
+        pflat, cflat = P.covered_by[l]
+        launch(K.restrict_mean, x[l], x[l - 1], pflat, cflat)
+    for l in range(P.hier.n_levels):
+        fill(P.levels[l], x[l], x[l - 1] if l else x[l], kind, 1.0, launch)
+
+
+def apply(P, launch, x: list, out: list) -> None:
+    """out = L x on the composite grid (x synchronised first)."""
+    synchronise(P, launch, x)
+    for l, lay in enumerate(P.hier.levels):
+        launch(K.laplacian, x[l], out[l], lay.n_blocks, lay.block, lay.n, lay.ghost,
+               1.0 / lay.h ** 2)
+    for l in range(1, P.hier.n_levels):
+        t = P.reflux_r[l]
+        if t is not None:
+            launch(K.reflux, x[l], x[l - 1], out[l - 1], t.start, t.coarse, t.covered,
+                   t.fine, t.ghost, P.hier.levels[l].h, P.hier.levels[l - 1].h, 1.0)
+
+
+def residual(P, launch, x: list, b: list, r: list) -> None:
+    """r = b - L x, and each level's per-block sums of r² (``P._partial``)."""
+    apply(P, launch, x, r)
+    for l, lay in enumerate(P.hier.levels):
+        args = (lay.n_blocks, lay.block, lay.n, lay.ghost)
+        launch(K.axpby_interior, b[l], r[l], r[l], 1.0, -1.0, *args)
+        launch(K.block_dot, r[l], r[l], P.masks[l], P._partial[l], *args)
+
+
+def down(P, launch, r: list) -> None:
+    """The V-cycle from r to the bottom (its Gauss-Seidel solve included)."""
+    for l, (m, lay) in enumerate(zip(P.levels, P.hier.levels)):
+        launch(K.axpby_interior, r[l], r[l], m.rhs, 1.0, 0.0, lay.n_blocks, lay.block,
+               lay.n, lay.ghost)
+    # the corrections' ghosts are filled before every read (colour fills before each half
+    # sweep, the face fill before the residual, the full fill before prolongation), so
+    # only the interiors start from zero
+    for m in P.mg:
+        launch(K.fill_interior, m.e, 0.0, *m.args())
+    for m in P.mg[:-1]:
+        smooth(m, P.pre, 0.0, launch)
+        parent = m.ghost_parent.e if m.ghost_parent else m.e
+        fill(m, m.e, parent, "face", 0.0, launch)
+        nb, B, n, g = m.args()
+        launch(K.residual, m.e, m.rhs, m.res, nb, B, n, g, 1.0 / m.layout.h ** 2)
+        pflat, cflat = m.restrict
+        launch(K.restrict_mean, m.res, m.coarse.rhs, pflat, cflat)
+        if m.reflux is not None:
+            t = m.reflux
+            launch(K.reflux, m.e, parent, m.coarse.rhs, t.start, t.coarse, t.covered,
+                   t.fine, t.ghost, m.layout.h, m.ghost_parent.layout.h, -1.0)
+    if P.direct_bottom is None:
+        m = P.mg[-1]
+        t = P.bottom_ghosts
+        nb, B, n, g = m.args()
+        launch(K.bottom_solve, m.e, m.rhs, t.rows, t.ptr, t.src, t.weight, P.bottom_sweeps,
+               nb, B, n, g, m.layout.h ** 2)
+
+
+def up(P, launch, z: list) -> None:
+    """The V-cycle from the bottom's solution up, its correction into z."""
+    for m in reversed(P.mg[:-1]):
+        c = m.coarse
+        fill(c, c.e, c.ghost_parent.e if c.ghost_parent else c.e, "all", 1.0, launch)
+        cf, pidx, w = m.prolong
+        launch(K.prolong_add, c.e, m.e, cf, pidx, w)
+        smooth(m, P.post, 1.0, launch)
+    for l, (m, lay) in enumerate(zip(P.levels, P.hier.levels)):
+        launch(K.axpby_interior, m.e, m.e, z[l], 1.0, 0.0, lay.n_blocks, lay.block, lay.n,
+               lay.ghost)
