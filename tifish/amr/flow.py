@@ -36,6 +36,7 @@ from tifish.amr.face_ghosts import (build_face_ghost_table, face_dims, face_flat
 from tifish.amr.hierarchy import Hierarchy
 from tifish.amr.momentum_flux import momentum_flux_rows
 from tifish.amr.poisson import CompositePoisson
+from tifish.amr.replay import Launches, direct
 from tifish.amr.sides import SideFaces
 from tifish.flow.boundary import INFLOW, Boundary
 from tifish.flow.cfl import stable_dt
@@ -275,19 +276,32 @@ class AMRFlow:
 
     def synchronise_velocity(self) -> None:
         """Coarse faces under finer levels ← the mean of their fine faces (finest first),
-        then every level's ghost and duplicate faces (coarsest first)."""
+        then every level's ghost and duplicate faces (coarsest first); replayed from a
+        graph as the Poisson solver's sequences are (`CompositePoisson.replay`)."""
+        if not self.poisson.replay:
+            self._synchronise_velocity(direct)
+        else:
+            if self._sync_graph is None:
+                rec = Launches()
+                self._synchronise_velocity(rec)
+                self._sync_graph = rec.compile()
+            self._sync_graph.run()
+        self.synchronised = True
+
+    _sync_graph = None
+
+    def _synchronise_velocity(self, launch) -> None:
         for l in range(self.hier.n_levels - 1, 0, -1):
             fine, crs = self.levels[l], self.levels[l - 1]
             for c in range(3):
                 pf, cf = fine.restrict[c]
-                K.restrict_mean(fine.u[c], crs.u[c], pf, cf)
+                launch(K.restrict_mean, fine.u[c], crs.u[c], pf, cf)
         for l, lf in enumerate(self.levels):
             for c in range(3):
                 t = lf.ghosts[c]
                 if not t.empty:
                     parent = self.levels[l - 1].u[c] if l else lf.u[c]
-                    t.fill(lf.u[c], parent, 1.0)
-        self.synchronised = True
+                    t.fill(lf.u[c], parent, 1.0, launch)
 
     def divergence(self, out: list) -> None:
         """out = ∇·u on every level's interior cells (after `synchronise_velocity`, the

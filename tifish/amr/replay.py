@@ -18,6 +18,21 @@ from __future__ import annotations
 import taichi as ti
 
 
+def _dispatch(builder, kernel, sym: list, compiled: dict, signature: tuple) -> None:
+    """``builder.dispatch(kernel, *sym)``, finding the compiled kernel once per signature:
+    Taichi's own dispatch builds dummy ndarrays for every dispatch to look it up (0.45 s of
+    a regrid's 134 dispatches at ℓ/128), most of them repeats of a few signatures."""
+    from taichi.graph import _graph
+
+    inner = getattr(builder, "_graph_builder", None)
+    if inner is None or not hasattr(_graph, "gen_cpp_kernel"):      # another Taichi
+        builder.dispatch(kernel, *sym)
+        return
+    if signature not in compiled:
+        compiled[signature] = _graph.gen_cpp_kernel(kernel, sym)
+    inner.dispatch(compiled[signature], _graph.flatten_args(sym))
+
+
 def direct(kernel, *args) -> None:
     """Launch now (the ``launch`` callable when nothing is recorded)."""
     kernel(*args)
@@ -58,18 +73,21 @@ class Launches:
         default_fp = ti.lang.impl.get_runtime().default_fp
         syms: dict = {}
         builder = ti.graph.GraphBuilder()
+        compiled: dict = {}
         for kernel, args in self.calls:
             params = kernel._primal.arguments
-            sym = []
+            sym, signature = [], [kernel]
             for p, a in zip(params, args):
                 if isinstance(a, ti.Ndarray):
                     sym.append(self._array_arg(a, syms))
+                    signature.append((a.dtype, len(a.shape)))
                     continue
                 dtype = default_fp if p.annotation is float else p.annotation
                 name = f"s{len(self._values)}"
                 self._values[name] = a
                 sym.append(ti.graph.Arg(ti.graph.ArgKind.SCALAR, name, dtype=dtype))
-            builder.dispatch(kernel, *sym)
+                signature.append(dtype)
+            _dispatch(builder, kernel, sym, compiled, tuple(signature))
         self._values.update({k: v for k, v in self._arrays.items() if k in syms})
         self.inputs &= set(syms)
         self.graph = builder.compile()
