@@ -34,18 +34,15 @@ def rhs(boxes, n0=16, tangential=True, normal=False):
     """The flow and its H (every level, refluxed as asked) for `field` on a unit box."""
     from tifish.amr.flow import AMRFlow
     from tifish.amr.hierarchy import Hierarchy
-    from tifish.kernels import amr_flow as KF
+    from tifish.amr import flow_sequences
+    from tifish.amr.replay import direct
 
     hier = Hierarchy.from_boxes((n0, n0, n0), 1.0 / n0, boxes, refine_ratio=4)
     flow = AMRFlow(hier, ti.f64, 1.0, NU)
     flow.reflux_tangential, flow.reflux_normal = tangential, normal
     flow.set_velocity(field)
-    for lf in flow.levels:
-        lay = lf.layout
-        for c in range(3):
-            KF.momentum_rhs(lf.u[c], lf.u[(c + 1) % 3], lf.u[(c + 2) % 3], lf.H[c][0],
-                            lf.lay, c, lay.n_blocks, lay.block, lay.ghost, 1.0 / lay.h, NU)
-    flow._reflux_momentum(0)
+    flow._check_flux_rows()
+    flow_sequences.momentum_rhs(flow, direct, new=0)      # every level's H, then refluxed
     return flow, [[lf.H[c][0].to_numpy() for c in range(3)] for lf in flow.levels]
 
 

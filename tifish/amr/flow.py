@@ -26,6 +26,7 @@ import math
 import time
 from collections import defaultdict
 from contextlib import contextmanager
+from functools import partial
 
 import numpy as np
 import taichi as ti
@@ -36,7 +37,8 @@ from tifish.amr.face_ghosts import (build_face_ghost_table, face_dims, face_flat
 from tifish.amr.hierarchy import Hierarchy
 from tifish.amr.momentum_flux import momentum_flux_rows
 from tifish.amr.poisson import CompositePoisson
-from tifish.amr.replay import Launches, direct
+from tifish.amr import flow_sequences as FS
+from tifish.amr.replay import Launches, Scalar, direct
 from tifish.amr.sides import SideFaces
 from tifish.flow.boundary import INFLOW, Boundary
 from tifish.flow.cfl import stable_dt
@@ -188,22 +190,27 @@ class AMRFlow:
     _flux_rows = None
 
     def _momentum(self, dt: float, ratio: float, new: int) -> None:
-        for lf in self.levels:
-            lay = lf.layout
-            nb, B, g = lay.n_blocks, lay.block, lay.ghost
-            for c in range(3):
-                KF.momentum_rhs(lf.u[c], lf.u[(c + 1) % 3], lf.u[(c + 2) % 3], lf.H[c][new],
-                                lf.lay, c, nb, B, g, 1.0 / lay.h, self.nu)
-        self._reflux_momentum(new)
+        self._check_flux_rows()
+        self._replay(("momentum", new, self._flux_rows[0]), partial(FS.momentum_rhs, new=new))
         self.sides.outflow_update(self.levels[0].u, self.conv_speed * dt / self.hier.levels[0].h)
-        for l, lf in enumerate(self.levels):
-            lay = lf.layout
-            nb, B, g = lay.n_blocks, lay.block, lay.ghost
-            for c in range(3):
-                KF.ab2_update(lf.u[c], lf.H[c][new], lf.H[c][1 - new], self.p[l], lf.lay, c,
-                              nb, B, g, dt * (1.0 + 0.5 * ratio), dt * 0.5 * ratio,
-                              dt / (self.density * lay.h))
+        gp = {f"gp{l}": dt / (self.density * lay.h) for l, lay in enumerate(self.hier.levels)}
+        self._replay(("ab2", new), partial(FS.ab2_update, new=new),
+                     a_new=dt * (1.0 + 0.5 * ratio), a_old=dt * 0.5 * ratio, **gp)
         self.sides.apply(self.levels[0].u, balance=False)
+
+    def _replay(self, key, body, **scalars) -> None:
+        """``body(self, launch, **scalars)`` (a `tifish.amr.flow_sequences` function),
+        replayed from a graph recorded once per ``key`` (``scalars``: its inputs) unless
+        `CompositePoisson.replay` is off."""
+        if not self.poisson.replay:
+            body(self, direct, **scalars)
+            return
+        graphs = self.__dict__.setdefault("_graphs", {})
+        if key not in graphs:
+            rec = Launches()
+            body(self, rec, **{k: Scalar(k) for k in scalars})
+            graphs[key] = rec.compile()
+        graphs[key].run(**scalars)
 
     def _flux_tables(self, hierarchy: Hierarchy) -> tuple:
         """(key, host rows per finer level) of the refluxing (`momentum_flux_rows`)."""
@@ -217,26 +224,19 @@ class AMRFlow:
     def _upload_flux_rows(self, key, rows) -> tuple:
         return key, [[device.DeviceFluxRows(t, self.dtype) for t in groups] for groups in rows]
 
-    def _reflux_momentum(self, new: int) -> None:
-        """H at coarse-fine boundaries from matched fluxes (every level's H computed)."""
+    def _check_flux_rows(self) -> None:
+        """The refluxing rows for the current switches (rebuilt if a switch changed)."""
         key = (tuple(id(lay) for lay in self.hier.levels), self.reflux_tangential,
                self.reflux_normal)
-        if self._flux_rows is None or self._flux_rows[0] != key:   # the switches changed
+        if self._flux_rows is None or self._flux_rows[0] != key:
             self._flux_rows = self._upload_flux_rows(*self._flux_tables(self.hier))
-        for l, groups in enumerate(self._flux_rows[1], start=1):
-            crs, fine = self.levels[l - 1], self.levels[l]
-            for t in groups:
-                H = (fine if t.on_fine else crs).H[t.c][new]
-                KF.momentum_reflux(H, crs.u[t.c], crs.u[t.a], fine.u[t.c], fine.u[t.a],
-                                   t.dst, t.ptr, t.level, t.idx, t.weight,
-                                   1.0 / crs.layout.h, 1.0 / fine.layout.h, self.nu)
 
     def project(self, dt: float | None) -> None:
         """Make the composite velocity divergence free; with ``dt``, p += ρ ψ / dt."""
         with self._phase("ghosts"):
             self.synchronise_velocity()
         with self._phase("divergence"):
-            self._divergence(self.div)
+            self._replay("divergence", FS.divergence)
         with self._phase("solve"):
             rtol, atol = self.tolerance, 0.0
             if dt is None:   # initial conditions: to the precision's floor
@@ -251,11 +251,7 @@ class AMRFlow:
                                                         atol=atol, max_cycles=60,
                                                         min_cycles=int(dt is not None))
         self.last_iterations = self.poisson.last_iterations
-        for lf, psi in zip(self.levels, self.psi):
-            lay = lf.layout
-            for c in range(3):
-                KF.correct(lf.u[c], psi, lf.lay, c, lay.n_blocks, lay.block, lay.ghost,
-                           1.0 / lay.h)
+        self._replay("correct", FS.correct)
         if dt is not None:
             # whole arrays: p's ghosts stay those of a synchronised field (ψ ends synchronised)
             for p, psi in zip(self.p, self.psi):
@@ -276,32 +272,9 @@ class AMRFlow:
 
     def synchronise_velocity(self) -> None:
         """Coarse faces under finer levels ← the mean of their fine faces (finest first),
-        then every level's ghost and duplicate faces (coarsest first); replayed from a
-        graph as the Poisson solver's sequences are (`CompositePoisson.replay`)."""
-        if not self.poisson.replay:
-            self._synchronise_velocity(direct)
-        else:
-            if self._sync_graph is None:
-                rec = Launches()
-                self._synchronise_velocity(rec)
-                self._sync_graph = rec.compile()
-            self._sync_graph.run()
+        then every level's ghost and duplicate faces (coarsest first)."""
+        self._replay("synchronise", FS.synchronise_velocity)
         self.synchronised = True
-
-    _sync_graph = None
-
-    def _synchronise_velocity(self, launch) -> None:
-        for l in range(self.hier.n_levels - 1, 0, -1):
-            fine, crs = self.levels[l], self.levels[l - 1]
-            for c in range(3):
-                pf, cf = fine.restrict[c]
-                launch(K.restrict_mean, fine.u[c], crs.u[c], pf, cf)
-        for l, lf in enumerate(self.levels):
-            for c in range(3):
-                t = lf.ghosts[c]
-                if not t.empty:
-                    parent = self.levels[l - 1].u[c] if l else lf.u[c]
-                    t.fill(lf.u[c], parent, 1.0, launch)
 
     def divergence(self, out: list) -> None:
         """out = ∇·u on every level's interior cells (after `synchronise_velocity`, the

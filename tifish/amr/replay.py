@@ -11,7 +11,8 @@ Use: pass a `Launches` as the ``launch`` callable of code that would otherwise c
 ``kernel(*args)``; every ndarray becomes a graph argument named after the array (the same
 array twice is one argument), every scalar one with its recorded value. ``inputs`` names
 arrays that differ from run to run (a V-cycle's right-hand side and result): `run` takes
-replacements for them (names the sequence never used are ignored). A sequence must not branch on data: it is replayed as recorded.
+replacements for them (names the sequence never used are ignored); a `Scalar` recorded in
+place of a number is an input given by name at every run. A sequence must not branch on data: it is replayed as recorded.
 """
 from __future__ import annotations
 
@@ -31,6 +32,13 @@ def _dispatch(builder, kernel, sym: list, compiled: dict, signature: tuple) -> N
     if signature not in compiled:
         compiled[signature] = _graph.gen_cpp_kernel(kernel, sym)
     inner.dispatch(compiled[signature], _graph.flatten_args(sym))
+
+
+class Scalar:
+    """A scalar argument given at each run (by name), not fixed when recorded."""
+
+    def __init__(self, name: str):
+        self.name = name
 
 
 def direct(kernel, *args) -> None:
@@ -83,9 +91,16 @@ class Launches:
                     signature.append((a.dtype, len(a.shape)))
                     continue
                 dtype = default_fp if p.annotation is float else p.annotation
-                name = f"s{len(self._values)}"
-                self._values[name] = a
-                sym.append(ti.graph.Arg(ti.graph.ArgKind.SCALAR, name, dtype=dtype))
+                if isinstance(a, Scalar):           # an input of each run
+                    if a.name not in syms:
+                        syms[a.name] = ti.graph.Arg(ti.graph.ArgKind.SCALAR, a.name,
+                                                    dtype=dtype)
+                    self.inputs.add(a.name)
+                    sym.append(syms[a.name])
+                else:
+                    name = f"s{len(self._values)}"
+                    self._values[name] = a
+                    sym.append(ti.graph.Arg(ti.graph.ArgKind.SCALAR, name, dtype=dtype))
                 signature.append(dtype)
             _dispatch(builder, kernel, sym, compiled, tuple(signature))
         self._values.update({k: v for k, v in self._arrays.items() if k in syms})
@@ -94,8 +109,8 @@ class Launches:
         return self
 
     def run(self, **inputs) -> None:
-        """Replay, with ``inputs`` (name: ndarray of the recorded one's type and shape) in
-        place of the recorded input arrays."""
+        """Replay, with ``inputs`` (name: ndarray of the recorded one's type and shape, or
+        the value of a `Scalar`) in place of the recorded input arrays."""
         if self.graph is None:
             self.compile()
         values = dict(self._values)

@@ -69,9 +69,9 @@ def face_ijk(c: ti.template(), a, b, q):
     return i0, j0, k0
 
 
-@ti.kernel
-def correct(f: nd, phi: nd, lay: nd, c: ti.template(), nb: ti.i32, B: ti.i32, g: ti.i32,
-            coef: float):
+@ti.func
+def _correct(f: ti.template(), phi: ti.template(), lay: ti.template(), c: ti.template(),
+             nb, B, g, coef):
     """f -= coef (φ[cell above] - φ[cell below]) on the own faces of component c."""
     sc, sf = strides(lay, 0), strides(lay, 1 + c)
     below = sc[1 + c] if ti.static(c < 2) else 1
@@ -86,8 +86,28 @@ def correct(f: nd, phi: nd, lay: nd, c: ti.template(), nb: ti.i32, B: ti.i32, g:
 
 
 @ti.kernel
-def momentum_rhs(f: nd, g1: nd, g2: nd, H: nd, lay: nd, c: ti.template(), nb: ti.i32,
-                 B: ti.i32, g: ti.i32, inv_h: float, nu: float):
+def correct_x(f: nd, phi: nd, lay: nd, nb: ti.i32, B: ti.i32, g: ti.i32, coef: float):
+    _correct(f, phi, lay, 0, nb, B, g, coef)
+
+
+@ti.kernel
+def correct_y(f: nd, phi: nd, lay: nd, nb: ti.i32, B: ti.i32, g: ti.i32, coef: float):
+    _correct(f, phi, lay, 1, nb, B, g, coef)
+
+
+@ti.kernel
+def correct_z(f: nd, phi: nd, lay: nd, nb: ti.i32, B: ti.i32, g: ti.i32, coef: float):
+    _correct(f, phi, lay, 2, nb, B, g, coef)
+
+
+#: `_correct` of components x, y, z (separate kernels: a compiled graph takes no
+#: template arguments)
+CORRECT = (correct_x, correct_y, correct_z)
+
+
+@ti.func
+def _momentum_rhs(f: ti.template(), g1: ti.template(), g2: ti.template(), H: ti.template(),
+                  lay: ti.template(), c: ti.template(), nb, B, g, inv_h, nu):
     """H = -∇·(u u_c) + ν∇²u_c (m/s²) on the own faces of component c; f = u_c, g1 and g2
     the components c+1 and c+2 (mod 3). The same discretisation as the uniform solver's
     `advection.rhs_at`: central advecting velocities, QUICK face values."""
@@ -133,8 +153,32 @@ def momentum_rhs(f: nd, g1: nd, g2: nd, H: nd, lay: nd, c: ti.template(), nb: ti
 
 
 @ti.kernel
-def ab2_update(f: nd, h_new: nd, h_old: nd, p: nd, lay: nd, c: ti.template(), nb: ti.i32,
-               B: ti.i32, g: ti.i32, a_new: float, a_old: float, g_p: float):
+def momentum_rhs_x(f: nd, g1: nd, g2: nd, H: nd, lay: nd, nb: ti.i32, B: ti.i32, g: ti.i32,
+        inv_h: float, nu: float):
+    _momentum_rhs(f, g1, g2, H, lay, 0, nb, B, g, inv_h, nu)
+
+
+@ti.kernel
+def momentum_rhs_y(f: nd, g1: nd, g2: nd, H: nd, lay: nd, nb: ti.i32, B: ti.i32, g: ti.i32,
+        inv_h: float, nu: float):
+    _momentum_rhs(f, g1, g2, H, lay, 1, nb, B, g, inv_h, nu)
+
+
+@ti.kernel
+def momentum_rhs_z(f: nd, g1: nd, g2: nd, H: nd, lay: nd, nb: ti.i32, B: ti.i32, g: ti.i32,
+        inv_h: float, nu: float):
+    _momentum_rhs(f, g1, g2, H, lay, 2, nb, B, g, inv_h, nu)
+
+
+#: `_momentum_rhs` of components x, y, z (separate kernels: a compiled graph takes no
+#: template arguments)
+MOMENTUM_RHS = (momentum_rhs_x, momentum_rhs_y, momentum_rhs_z)
+
+
+@ti.func
+def _ab2_update(f: ti.template(), h_new: ti.template(), h_old: ti.template(),
+                p: ti.template(), lay: ti.template(), c: ti.template(), nb, B, g, a_new, a_old,
+                g_p):
     """f += a_new H_new - a_old H_old - g_p (p[above] - p[below]) on the own faces of c."""
     sc, sf = strides(lay, 0), strides(lay, 1 + c)
     below = sc[1 + c] if ti.static(c < 2) else 1
@@ -148,6 +192,29 @@ def ab2_update(f: nd, h_new: nd, h_old: nd, p: nd, lay: nd, c: ti.template(), nb
             up = flat(sc, s, i, j, k)
             dp = p[up] - p[up - below]
             f[idx] += a_new * h_new[idx] - a_old * h_old[idx] - g_p * dp
+
+
+@ti.kernel
+def ab2_update_x(f: nd, h_new: nd, h_old: nd, p: nd, lay: nd, nb: ti.i32, B: ti.i32, g: ti.i32,
+        a_new: float, a_old: float, g_p: float):
+    _ab2_update(f, h_new, h_old, p, lay, 0, nb, B, g, a_new, a_old, g_p)
+
+
+@ti.kernel
+def ab2_update_y(f: nd, h_new: nd, h_old: nd, p: nd, lay: nd, nb: ti.i32, B: ti.i32, g: ti.i32,
+        a_new: float, a_old: float, g_p: float):
+    _ab2_update(f, h_new, h_old, p, lay, 1, nb, B, g, a_new, a_old, g_p)
+
+
+@ti.kernel
+def ab2_update_z(f: nd, h_new: nd, h_old: nd, p: nd, lay: nd, nb: ti.i32, B: ti.i32, g: ti.i32,
+        a_new: float, a_old: float, g_p: float):
+    _ab2_update(f, h_new, h_old, p, lay, 2, nb, B, g, a_new, a_old, g_p)
+
+
+#: `_ab2_update` of components x, y, z (separate kernels: a compiled graph takes no
+#: template arguments)
+AB2_UPDATE = (ab2_update_x, ab2_update_y, ab2_update_z)
 
 
 @ti.kernel
