@@ -36,7 +36,7 @@ from tifish.amr.hierarchy import Hierarchy
 from tifish.amr.layout import LevelLayout
 from tifish.amr.mg_level import MGLevel as _MGLevel, coarse_chain
 from tifish.amr import sequences as S
-from tifish.amr.replay import Launches, direct
+from tifish.amr.replay import Launches, Scalar, direct
 from tifish.kernels import amr as K
 
 
@@ -147,35 +147,30 @@ class CompositePoisson:
         """Zeroed arrays, one per refinement level."""
         return [device.level_array(lay, self.dtype) for lay in self.hier.levels]
 
+    def _partial_sum(self) -> float:
+        """Σ over the levels of the per-block sums a sequence left in ``_partial``, × h³."""
+        return sum(float(np.sum(device.download(self._partial[l])[:lay.n_blocks])) * lay.h ** 3
+                   for l, lay in enumerate(self.hier.levels))
+
     def dot(self, x: list, y: list) -> float:
         """Σ over the composite grid of x y h³ (valid cells only)."""
-        tot = 0.0
-        for l, lay in enumerate(self.hier.levels):
-            K.block_dot(x[l], y[l], self.masks[l], self._partial[l], lay.n_blocks, lay.block,
-                        lay.n, lay.ghost)
-            tot += float(np.sum(device.download(self._partial[l])[:lay.n_blocks])) * lay.h ** 3
-        return tot
+        self._run("dot", S.dot, x=x, y=y)
+        return self._partial_sum()
 
     def integral(self, x: list) -> float:
         """Σ over the composite grid of x h³."""
-        tot = 0.0
-        for l, lay in enumerate(self.hier.levels):
-            K.block_sum(x[l], self.masks[l], self._partial[l], lay.n_blocks, lay.block,
-                        lay.n, lay.ghost)
-            tot += float(np.sum(device.download(self._partial[l])[:lay.n_blocks])) * lay.h ** 3
-        return tot
+        self._run("integral", S.integral, x=x)
+        return self._partial_sum()
 
     def remove_mean(self, x: list) -> float:
         """Subtract the volume-weighted mean over the composite grid; return it."""
         mean = self.integral(x) / self.volume
-        for l, lay in enumerate(self.hier.levels):
-            K.add_interior(x[l], -mean, lay.n_blocks, lay.block, lay.n, lay.ghost)
+        self._run("add", S.add, {"c": -mean}, x=x)
         return mean
 
     def axpby(self, x: list, y: list, out: list, a: float, b: float) -> None:
         """out = a x + b y on every level's interior cells (ghosts: after a fill)."""
-        for xl, yl, ol, lay in zip(x, y, out, self.hier.levels):
-            K.axpby_interior(xl, yl, ol, a, b, lay.n_blocks, lay.block, lay.n, lay.ghost)
+        self._run("axpby", S.axpby, {"a": a, "b": b}, x=x, y=y, out=out)
 
     # --- the composite operator (launch sequences: `tifish.amr.sequences`) --------------
     #: replay the solver's launch sequences from compiled graphs (`tifish.amr.replay`): a
@@ -183,11 +178,13 @@ class CompositePoisson:
     #: same kernels in the same order, so the same numbers
     replay = True
 
-    def _run(self, key: str, body, **vectors) -> None:
-        """``body(self, launch, **vectors)`` (a `tifish.amr.sequences` function; vectors:
-        name → list of level arrays), replayed from a graph recorded once per ``key``."""
+    def _run(self, key: str, body, scalars: dict | None = None, **vectors) -> None:
+        """``body(self, launch, **scalars, **vectors)`` (a `tifish.amr.sequences` function;
+        vectors: name → list of level arrays; scalars: name → number), replayed from a graph
+        recorded once per ``key`` with both as its inputs."""
+        scalars = scalars or {}
         if not self.replay:
-            body(self, direct, **vectors)
+            body(self, direct, **scalars, **vectors)
             return
         graphs = self.__dict__.setdefault("_graphs", {})
         if key not in graphs:
@@ -197,10 +194,10 @@ class CompositePoisson:
                 pool.append(self.new_vector())
             ph = dict(zip(vectors, pool))
             rec = Launches({f"{k}{l}": a for k, vec in ph.items() for l, a in enumerate(vec)})
-            body(self, rec, **ph)
+            body(self, rec, **{k: Scalar(k) for k in scalars}, **ph)
             graphs[key] = rec.compile()
-        graphs[key].run(**{f"{k}{l}": a for k, vec in vectors.items()
-                           for l, a in enumerate(vec)})
+        graphs[key].run(**scalars, **{f"{k}{l}": a for k, vec in vectors.items()
+                                      for l, a in enumerate(vec)})
 
     def synchronise(self, x: list, kind: str = "face") -> None:
         """Covered cells ← mean of their children (finest first), then ghosts (coarsest
@@ -214,9 +211,7 @@ class CompositePoisson:
     def residual_norm(self, x: list, b: list, r: list) -> float:
         """r = b - L x; returns √(Σ r² h³) over the composite grid."""
         self._run("residual", S.residual, x=x, b=b, r=r)
-        tot = sum(float(np.sum(device.download(self._partial[l])[:lay.n_blocks])) * lay.h ** 3
-                  for l, lay in enumerate(self.hier.levels))
-        return math.sqrt(max(tot, 0.0))
+        return math.sqrt(max(self._partial_sum(), 0.0))
 
     # --- the preconditioner --------------------------------------------------------------
     def vcycle(self, r: list, z: list) -> None:

@@ -32,6 +32,35 @@ def smooth(m, sweeps: int, scale: float, launch) -> None:
                    color, nb, B, n, g, h2)
 
 
+def _levels(P):
+    return [(l, (lay.n_blocks, lay.block, lay.n, lay.ghost)) for l, lay in
+            enumerate(P.hier.levels)]
+
+
+def dot(P, launch, x: list, y: list) -> None:
+    """Per-block sums of x y over valid cells into ``P._partial`` (float64)."""
+    for l, args in _levels(P):
+        launch(K.block_dot, x[l], y[l], P.masks[l], P._partial[l], *args)
+
+
+def integral(P, launch, x: list) -> None:
+    """Per-block sums of x over valid cells into ``P._partial``."""
+    for l, args in _levels(P):
+        launch(K.block_sum, x[l], P.masks[l], P._partial[l], *args)
+
+
+def add(P, launch, x: list, c) -> None:
+    """x += c on every level's interior cells."""
+    for l, args in _levels(P):
+        launch(K.add_interior, x[l], c, *args)
+
+
+def axpby(P, launch, x: list, y: list, out: list, a, b) -> None:
+    """out = a x + b y on every level's interior cells."""
+    for l, args in _levels(P):
+        launch(K.axpby_interior, x[l], y[l], out[l], a, b, *args)
+
+
 def synchronise(P, launch, x: list, kind: str = "face") -> None:
     """Covered cells ← mean of their children (finest first), then ghosts (coarsest first)."""
     for l in range(P.hier.n_levels - 1, 0, -1):
