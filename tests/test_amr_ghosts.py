@@ -133,3 +133,40 @@ def test_all_ghosts_are_the_face_and_the_rest():
         return {int(r): (tuple(t.src[t.ptr[i]:t.ptr[i + 1]]), tuple(t.weight[t.ptr[i]:t.ptr[i + 1]]),
                          tuple(t.from_parent[t.ptr[i]:t.ptr[i + 1]])) for i, r in enumerate(t.rows)}
     assert entries(joined) == entries(whole)
+
+
+@pytest.mark.parametrize("which", ["level 0, walls on two axes", "refined level"])
+def test_own_face_rows_are_the_second_copies_of_shared_faces(which):
+    """`own_face_rows` keeps exactly the rows at a block's own faces (B + 1 along the axis,
+    B across), and each of them copies the canonical copy of the same global face: the second
+    copies of faces that two blocks (or a periodic seam) share."""
+    from tifish.amr.face_ghosts import own_face_rows
+    from tifish.flow.boundary import Boundary
+
+    if which == "refined level":
+        h = _hier(4, n0=16)
+        parent, lay, sides = h.levels[0], h.levels[1], None
+    else:
+        blocks = np.asarray(list(np.ndindex(4, 3, 3)))
+        lay = LevelLayout(0.1, (32, 24, 24), 8, 2, blocks, (True, False, False))
+        parent, sides = None, Boundary.channel(1.0, lateral="freeslip").codes()
+    for axis in range(3):
+        table = build_face_ghost_table(lay, parent, 4, axis, sides)
+        own = own_face_rows(table, lay, axis)
+        d = face_dims(lay, axis)
+
+        def local(rows):
+            slot, rest = np.divmod(rows, d[0] * d[1] * d[2])
+            return slot, np.stack([rest // (d[1] * d[2]), (rest // d[2]) % d[1],
+                                   rest % d[2]], -1)
+        _, loc = local(table.rows)
+        hi = lay.ghost + lay.block + (np.arange(3) == axis)
+        inside = np.all((loc >= lay.ghost) & (loc < hi), axis=1)
+        assert sorted(own.rows) == sorted(table.rows[inside]) and own.n_rows > 0
+        # a copy of the canonical copy of the same face, which is not itself a row
+        o_slot, o_loc = local(own.rows)
+        F = lay.blocks[o_slot] * lay.block + o_loc - lay.ghost
+        assert np.all(np.diff(own.ptr) == 1) and np.all(own.from_parent == 0)
+        np.testing.assert_array_equal(own.weight, 1.0)
+        np.testing.assert_array_equal(own.src, canonical_face(lay, F, axis))
+        assert not np.isin(own.src, table.rows).any()

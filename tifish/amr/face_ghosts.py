@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from tifish.amr.ghosts import GhostTable, NestingError, quadratic_weights
+from tifish.amr.ghosts import GhostTable, NestingError, quadratic_weights, rows_subset
 from tifish.amr.ghosts import lagrange as lagrange_weights
 from tifish.amr.layout import LevelLayout
 from tifish.amr.side_images import (FREESLIP, INFLOW, NOSLIP, OUTFLOW,  # noqa: F401
@@ -80,6 +80,18 @@ def face_flat(level: LevelLayout, slot: np.ndarray, loc: np.ndarray, axis: int) 
     loc = np.asarray(loc, dtype=np.int64)
     return (np.asarray(slot, dtype=np.int64) * bs + loc[..., 0] * s0 + loc[..., 1] * s1
             + loc[..., 2] * s2)
+
+
+def own_face_rows(table: GhostTable, level: LevelLayout, axis: int) -> GhostTable:
+    """The rows of a face ghost table that write a block's own faces (B + 1 along ``axis``,
+    B across): the second copies of faces two blocks share (and periodic images), which a
+    kernel that reads only own faces (the divergence) needs refreshed; the rest are ghosts."""
+    d = face_dims(level, axis)
+    slot, rest = np.divmod(table.rows, d[0] * d[1] * d[2])
+    loc = np.stack([rest // (d[1] * d[2]), (rest // d[2]) % d[1], rest % d[2]], -1)
+    g, B = level.ghost, level.block
+    top = g + B + (np.arange(3) == axis)
+    return rows_subset(table, np.all((loc >= g) & (loc < top), axis=1))
 
 
 def canonical_face(level: LevelLayout, F: np.ndarray, axis: int) -> np.ndarray:

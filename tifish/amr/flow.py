@@ -33,7 +33,8 @@ import taichi as ti
 
 from tifish.amr import device, host_pool
 from tifish.amr.face_ghosts import (build_face_ghost_table, face_dims, face_flat, face_size,
-                                    face_strides, face_restriction_table, parent_reads)
+                                    face_strides, face_restriction_table, own_face_rows,
+                                    parent_reads)
 from tifish.amr.hierarchy import Hierarchy
 from tifish.amr.momentum_flux import momentum_flux_rows
 from tifish.amr.poisson import CompositePoisson
@@ -62,6 +63,7 @@ class LevelFlow:
         assert all(r[3] == 1 for r in rows)
         self.lay = device.index_array(np.asarray(rows))
         self.ghosts = [None] * 3
+        self.own = [None] * 3            # the ghost rows that write own faces (`own_face_rows`)
         self.restrict = [None] * 3
 
 
@@ -115,6 +117,7 @@ class AMRFlow:
         for c, job in enumerate(faces):
             for lf, (table, restrict) in zip(self.levels, job.result()):
                 lf.ghosts[c] = device.DeviceGhosts(table, dtype)
+                lf.own[c] = device.DeviceGhosts(own_face_rows(table, lf.layout, c), dtype)
                 if restrict is not None:
                     lf.restrict[c] = tuple(device.index_array(a) for a in restrict)
         # the refluxing rows belong to the hierarchy: built with it, not in the first step
@@ -234,7 +237,9 @@ class AMRFlow:
     def project(self, dt: float | None) -> None:
         """Make the composite velocity divergence free; with ``dt``, p += ρ ψ / dt."""
         with self._phase("ghosts"):
-            self.synchronise_velocity()
+            # the divergence reads only own faces: the restriction and the own faces' second
+            # copies (the forcing writes one), not the ghosts (the closing one fills those)
+            self._replay("synchronise own", FS.synchronise_own_faces)
         with self._phase("divergence"):
             self._replay("divergence", FS.divergence)
         with self._phase("solve"):

@@ -8,20 +8,36 @@ from tifish.kernels import amr as K
 from tifish.kernels import amr_flow as KF
 
 
-def synchronise_velocity(F, launch) -> None:
-    """Coarse faces under finer levels ← the mean of their fine faces (finest first), then
-    every level's ghost and duplicate faces (coarsest first)."""
+def _restrict(F, launch) -> None:
     for l in range(F.hier.n_levels - 1, 0, -1):
         fine, crs = F.levels[l], F.levels[l - 1]
         for c in range(3):
             pf, cf = fine.restrict[c]
             launch(K.restrict_mean, fine.u[c], crs.u[c], pf, cf)
+
+
+def _fill(F, launch, tables: str) -> None:
+    """Every level's face rows ``tables`` ("ghosts" or "own"), coarsest first."""
     for l, lf in enumerate(F.levels):
         for c in range(3):
-            t = lf.ghosts[c]
+            t = getattr(lf, tables)[c]
             if not t.empty:
                 parent = F.levels[l - 1].u[c] if l else lf.u[c]
                 t.fill(lf.u[c], parent, 1.0, launch)
+
+
+def synchronise_velocity(F, launch) -> None:
+    """Coarse faces under finer levels ← the mean of their fine faces (finest first), then
+    every level's ghost and duplicate faces (coarsest first)."""
+    _restrict(F, launch)
+    _fill(F, launch, "ghosts")
+
+
+def synchronise_own_faces(F, launch) -> None:
+    """`synchronise_velocity` for kernels that read only own faces: the restriction, then
+    only the rows that write own faces (`tifish.amr.face_ghosts.own_face_rows`)."""
+    _restrict(F, launch)
+    _fill(F, launch, "own")
 
 
 def momentum_rhs(F, launch, new: int) -> None:

@@ -248,11 +248,13 @@ def split_by_colour(table: GhostTable, level: LevelLayout) -> tuple[GhostTable, 
     loc = np.stack([rest // (n * n), (rest // n) % n, rest % n], -1)
     G = level.blocks[slot] * B + loc - g
     odd = (G.sum(1) % 2).astype(bool)
-    out = []
-    for keep in (~odd, odd):
-        idx = np.nonzero(keep)[0]
-        count = (table.ptr[1:] - table.ptr[:-1])[idx]
-        ent = row_entries(table.ptr, idx)
-        out.append(GhostTable(table.rows[idx], np.concatenate([[0], np.cumsum(count)]),
-                              table.src[ent], table.from_parent[ent], table.weight[ent]))
-    return out[0], out[1]
+    return rows_subset(table, ~odd), rows_subset(table, odd)
+
+
+def rows_subset(table: GhostTable, keep: np.ndarray) -> GhostTable:
+    """The rows of ``table`` where ``keep`` (bool, per row), in order."""
+    idx = np.nonzero(keep)[0]
+    count = (table.ptr[1:] - table.ptr[:-1])[idx]
+    ent = row_entries(table.ptr, idx)
+    return GhostTable(table.rows[idx], np.concatenate([[0], np.cumsum(count)]),
+                      table.src[ent], table.from_parent[ent], table.weight[ent])
