@@ -174,8 +174,8 @@ class CompositePoisson:
 
     # --- the composite operator (launch sequences: `tifish.amr.sequences`) --------------
     #: replay the solver's launch sequences from compiled graphs (`tifish.amr.replay`): a
-    #: V-cycle is about 100 launches, each ~10 µs so instead of 50-150 µs from Python; the
-    #: same kernels in the same order, so the same numbers
+    #: V-cycle is about 100 launches, each ~10 µs that way against 50-150 µs from Python;
+    #: the same kernels in the same order, so the same numbers
     replay = True
 
     def _run(self, key: str, body, scalars: dict | None = None, **vectors) -> None:
@@ -188,11 +188,9 @@ class CompositePoisson:
             return
         graphs = self.__dict__.setdefault("_graphs", {})
         if key not in graphs:
-            # placeholders stand for the vectors while recording: the graph's inputs
-            pool = self.__dict__.setdefault("_placeholders", [])
-            while len(pool) < len(vectors):
-                pool.append(self.new_vector())
-            ph = dict(zip(vectors, pool))
+            # placeholders stand for the vectors while recording (distinct arrays, so that a
+            # vector passed twice stays two inputs); the graph does not keep them
+            ph = {k: self.new_vector() for k in vectors}
             rec = Launches({f"{k}{l}": a for k, vec in ph.items() for l, a in enumerate(vec)})
             body(self, rec, **{k: Scalar(k) for k in scalars}, **ph)
             graphs[key] = rec.compile()

@@ -103,8 +103,11 @@ class Launches:
                     sym.append(ti.graph.Arg(ti.graph.ArgKind.SCALAR, name, dtype=dtype))
                 signature.append(dtype)
             _dispatch(builder, kernel, sym, compiled, tuple(signature))
-        self._values.update({k: v for k, v in self._arrays.items() if k in syms})
         self.inputs &= set(syms)
+        # the inputs are given at every run: the arrays they were recorded with are not kept
+        self._values.update({k: v for k, v in self._arrays.items()
+                             if k in syms and k not in self.inputs})
+        self._arrays = {}
         self.graph = builder.compile()
         return self
 
