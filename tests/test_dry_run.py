@@ -25,3 +25,41 @@ def test_dry_run_reports_the_grid_it_would_run_and_writes_nothing(tmp_path):
     assert d["memory_bytes"] >= 8 * n * 4 + 8 * 2 * 3 * n
     assert d["steps"] == int(np.ceil(0.002 / d["dt"]))
     assert d["estimated_wall_s"] == pytest.approx(d["step_s"] * d["steps"])
+
+
+def test_flow_bytes_counts_the_hierarchy_tables():
+    """`flow_bytes` on a refined flow reaches every array, the ghost tables nested in the
+    levels included (it once stopped four attributes deep and missed most of them):
+    against the arrays listed by hand."""
+    import math
+
+    import taichi as ti
+
+    import tifish
+    from tifish.amr.flow import AMRFlow
+    from tifish.amr.hierarchy import Hierarchy
+    from tifish.run.dry_run import flow_bytes
+
+    tifish.init(arch="cpu", precision="f64", quiet=True)
+    L = 2 * math.pi
+    hier = Hierarchy.from_boxes((16, 16, 4), L / 16, [((2.0, 2.0, 0.2), (4.0, 4.0, 1.4))])
+    flow = AMRFlow(hier, ti.f64, 1000.0, 1.0)
+
+    def nbytes(a):
+        return int(np.prod(a.shape)) * (4 if a.dtype in (ti.f32, ti.i32) else 8)
+
+    listed = {}
+    for lf in flow.levels:
+        for c in range(3):
+            for a in [lf.u[c], *lf.H[c]]:
+                listed[id(a)] = nbytes(a)
+            for t in (lf.ghosts[c], lf.own[c]):
+                for a in (t.copy_rows, t.copy_src, t.copy_weight, t.rows, t.ptr, t.src,
+                          t.weight):
+                    listed[id(a)] = nbytes(a)
+    for m in flow.poisson.mg:
+        for t in m.ghosts_colour:
+            for a in (t.copy_rows, t.copy_src, t.copy_weight, t.rows, t.ptr, t.src, t.weight):
+                listed[id(a)] = nbytes(a)
+    total = flow_bytes(flow)
+    assert total >= sum(listed.values()) > 0

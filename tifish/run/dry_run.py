@@ -21,7 +21,7 @@ def flow_bytes(solver) -> int:
 
     def walk(obj, depth):
         nonlocal total
-        if depth > 4 or id(obj) in seen:
+        if depth > 12 or id(obj) in seen:      # the level tables nest deep (graphs, ghosts)
             return
         seen.add(id(obj))
         if isinstance(obj, (ti.Ndarray, ti.Field)) and hasattr(obj, "shape"):
