@@ -19,17 +19,24 @@ import numpy as np
 
 
 def _median_step(step, repeats: int) -> float:
+    return _median_steps([step], repeats)[0]
+
+
+def _median_steps(steps: list, repeats: int) -> list[float]:
+    """Median wall time (s) of each callable in ``steps``, run in turn (one step of each per
+    round, two rounds of warm-up), so that a shared machine's load falls on all alike."""
     import taichi as ti
 
-    times = []
+    times = [[] for _ in steps]
     for i in range(repeats + 2):
-        ti.sync()
-        t = time.perf_counter()
-        step()
-        ti.sync()
-        if i >= 2:
-            times.append(time.perf_counter() - t)
-    return float(np.median(times))
+        for k, step in enumerate(steps):
+            ti.sync()
+            t = time.perf_counter()
+            step()
+            ti.sync()
+            if i >= 2:
+                times[k].append(time.perf_counter() - t)
+    return [float(np.median(t)) for t in times]
 
 
 def _array_bytes(obj) -> int:
@@ -47,7 +54,8 @@ def _array_bytes(obj) -> int:
 
 
 def _refined(n0: int, block: int, repeats: int) -> dict:
-    """Median step, phase shares and sizes of the amr-tgv hierarchy with blocks of B³."""
+    """The step (a callable), phase shares and sizes of the amr-tgv hierarchy with blocks of
+    B³."""
     from tifish.amr.flow import AMRFlow
     from tifish.amr.hierarchy import Hierarchy
     from tifish.flow.grid import real_type
@@ -63,7 +71,7 @@ def _refined(n0: int, block: int, repeats: int) -> dict:
     flow.set_velocity(amr_tgv.exact(0.0))
     flow.project(None)
     dt = 0.25 * hier.finest.h / 2
-    t_step = _median_step(lambda: flow.step(dt), repeats)
+    step = (lambda: flow.step(dt))      # timed in `run`, in turn with the others
     flow.profile = True
     flow.timings.clear()
     for _ in range(repeats):
@@ -73,9 +81,9 @@ def _refined(n0: int, block: int, repeats: int) -> dict:
     n_act = sum(hier.active_cells_per_level())
     nbytes = sum(_array_bytes(lf) for lf in flow.levels) + sum(
         _array_bytes(m) for m in flow.poisson.mg)
-    return {"hier": hier, "dt": dt, "t_step": t_step, "n_active": n_act,
+    flow.profile = False
+    return {"hier": hier, "dt": dt, "n_active": n_act, "step": step,
             "active_cells_per_level": hier.active_cells_per_level(),
-            "ns_per_active_cell_step": t_step / n_act * 1e9,
             "shares": {"ghosts": shares.get("ghosts", 0.0), "solve": shares.get("solve", 0.0),
                        "immersed_boundary": shares.get("forcing", 0.0),
                        "momentum": shares.get("momentum", 0.0),
@@ -104,9 +112,14 @@ def run(quick: bool = False) -> dict:
     uni = FlowSolver(grid, amr_tgv.DENSITY, amr_tgv.NU * amr_tgv.DENSITY,
                      Boundary.periodic(), tolerance=1e-5)
     grid.set_velocity(*amr_tgv_uniform_field(grid))
-    t_uni = _median_step(lambda: uni.step(dt), repeats)
+    # the three steps in turn, so that the ratios see the same load
+    main["t_step"], other["t_step"], t_uni = _median_steps(
+        [main["step"], other["step"], lambda: uni.step(dt)], repeats)
+    main["ns_per_active_cell_step"] = main["t_step"] / n_act * 1e9
+    other["ns_per_active_cell_step"] = other["t_step"] / other["n_active"] * 1e9
     ns_uni = t_uni / grid.n_cells * 1e9
-    out = {k: v for k, v in main.items() if k not in ("hier", "dt", "t_step", "n_active")}
+    out = {k: v for k, v in main.items()
+           if k not in ("hier", "dt", "t_step", "n_active", "step")}
     out.update({"n0": n0, "block": 8, "uniform_cells": grid.n_cells,
                 "uniform_ns_per_cell_step": ns_uni,
                 "ratio": main["ns_per_active_cell_step"] / ns_uni,
