@@ -72,6 +72,8 @@ def _refined(n0: int, block: int, repeats: int) -> dict:
     flow.project(None)
     dt = 0.25 * hier.finest.h / 2
     step = (lambda: flow.step(dt))      # timed in `run`, in turn with the others
+    for _ in range(2):                  # compiles the kernels and the step's graphs
+        step()
     flow.profile = True
     flow.timings.clear()
     for _ in range(repeats):
