@@ -74,7 +74,7 @@ def test_own_face_synchronisation_gives_the_full_ones_divergence():
         for i, (lf, c) in enumerate((lf, c) for lf in flow.levels for c in range(3)):
             lf.u[c].from_numpy(before[i])
         sync(flow, direct)
-        FS.divergence(flow, direct)
+        FS.divergence(flow, direct, flow.div)
         out.append([d.to_numpy()[lay.interior_cells()[0]]
                     for d, lay in zip(flow.div, flow.hier.levels)])
     for a, b in zip(*out):

@@ -39,7 +39,7 @@ from tifish.amr.hierarchy import Hierarchy
 from tifish.amr.momentum_flux import momentum_flux_rows
 from tifish.amr.poisson import CompositePoisson
 from tifish.amr import flow_sequences as FS
-from tifish.amr.replay import Launches, Scalar, direct
+from tifish.amr.replay import direct, replayed
 from tifish.amr.sides import SideFaces
 from tifish.flow.boundary import INFLOW, Boundary
 from tifish.flow.cfl import stable_dt
@@ -208,12 +208,7 @@ class AMRFlow:
         if not self.poisson.replay:
             body(self, direct, **scalars)
             return
-        graphs = self.__dict__.setdefault("_graphs", {})
-        if key not in graphs:
-            rec = Launches()
-            body(self, rec, **{k: Scalar(k) for k in scalars})
-            graphs[key] = rec.compile()
-        graphs[key].run(**scalars)
+        replayed(self.__dict__.setdefault("_graphs", {}), key, body, self, scalars)
 
     def _flux_tables(self, hierarchy: Hierarchy) -> tuple:
         """(key, host rows per finer level) of the refluxing (`momentum_flux_rows`)."""
@@ -241,7 +236,7 @@ class AMRFlow:
             # copies (the forcing writes one), not the ghosts (the closing one fills those)
             self._replay("synchronise own", FS.synchronise_own_faces)
         with self._phase("divergence"):
-            self._replay("divergence", FS.divergence)
+            self._replay("divergence", partial(FS.divergence, out=self.div))
         with self._phase("solve"):
             rtol, atol = self.tolerance, 0.0
             if dt is None:   # initial conditions: to the precision's floor
@@ -288,9 +283,7 @@ class AMRFlow:
         self._divergence(out)
 
     def _divergence(self, out: list) -> None:
-        for lf, o in zip(self.levels, out):
-            lay = lf.layout
-            KF.divergence(*lf.u, o, lf.lay, lay.n_blocks, lay.block, lay.ghost, 1.0 / lay.h)
+        FS.divergence(self, direct, out)
 
     def max_divergence(self) -> float:
         """max |∇·u| (1/s) over the composite grid's cells."""

@@ -76,9 +76,9 @@ def correct(F, launch) -> None:
                    1.0 / lay.h)
 
 
-def divergence(F, launch) -> None:
-    """F.div = ∇·u on every level's interior cells."""
-    for lf, o in zip(F.levels, F.div):
+def divergence(F, launch, out: list) -> None:
+    """out = ∇·u on every level's interior cells."""
+    for lf, o in zip(F.levels, out):
         lay = lf.layout
         launch(KF.divergence, *lf.u, o, lf.lay, lay.n_blocks, lay.block, lay.ghost,
                1.0 / lay.h)

@@ -36,7 +36,7 @@ from tifish.amr.hierarchy import Hierarchy
 from tifish.amr.layout import LevelLayout
 from tifish.amr.mg_level import MGLevel as _MGLevel, coarse_chain
 from tifish.amr import sequences as S
-from tifish.amr.replay import Launches, Scalar, direct
+from tifish.amr.replay import direct, replayed
 from tifish.kernels import amr as K
 
 
@@ -186,16 +186,8 @@ class CompositePoisson:
         if not self.replay:
             body(self, direct, **scalars, **vectors)
             return
-        graphs = self.__dict__.setdefault("_graphs", {})
-        if key not in graphs:
-            # placeholders stand for the vectors while recording (distinct arrays, so that a
-            # vector passed twice stays two inputs); the graph does not keep them
-            ph = {k: self.new_vector() for k in vectors}
-            rec = Launches({f"{k}{l}": a for k, vec in ph.items() for l, a in enumerate(vec)})
-            body(self, rec, **{k: Scalar(k) for k in scalars}, **ph)
-            graphs[key] = rec.compile()
-        graphs[key].run(**scalars, **{f"{k}{l}": a for k, vec in vectors.items()
-                                      for l, a in enumerate(vec)})
+        replayed(self.__dict__.setdefault("_graphs", {}), key, body, self, scalars, vectors,
+                 self.new_vector)
 
     def synchronise(self, x: list, kind: str = "face") -> None:
         """Covered cells ← mean of their children (finest first), then ghosts (coarsest

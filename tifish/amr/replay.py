@@ -12,7 +12,8 @@ Use: pass a `Launches` as the ``launch`` callable of code that would otherwise c
 array twice is one argument), every scalar one with its recorded value. ``inputs`` names
 arrays that differ from run to run (a V-cycle's right-hand side and result): `run` takes
 replacements for them (names the sequence never used are ignored); a `Scalar` recorded in
-place of a number is an input given by name at every run. A sequence must not branch on data: it is replayed as recorded.
+place of a number is an input given by name at every run. A sequence must not branch on
+data: it is replayed as recorded.
 """
 from __future__ import annotations
 
@@ -108,6 +109,7 @@ class Launches:
         self._values.update({k: v for k, v in self._arrays.items()
                              if k in syms and k not in self.inputs})
         self._arrays = {}
+        self.calls = []                 # the graph holds what it needs
         self.graph = builder.compile()
         return self
 
@@ -119,3 +121,19 @@ class Launches:
         values = dict(self._values)
         values.update({k: v for k, v in inputs.items() if k in self.inputs})
         self.graph.run(values)
+
+
+def replayed(cache: dict, key, body, owner, scalars: dict | None = None,
+             vectors: dict | None = None, new_vector=None) -> None:
+    """``body(owner, launch, **scalars, **vectors)`` from the graph ``cache[key]``, recorded
+    and compiled at the first call. scalars: name → number (graph inputs); vectors: name →
+    list of arrays (graph inputs ``{name}{index}``), recorded on distinct placeholders from
+    ``new_vector()`` so that a vector passed twice stays two inputs (the graph keeps none)."""
+    scalars, vectors = scalars or {}, vectors or {}
+    if key not in cache:
+        ph = {k: new_vector() for k in vectors}
+        rec = Launches({f"{k}{l}": a for k, vec in ph.items() for l, a in enumerate(vec)})
+        body(owner, rec, **{k: Scalar(k) for k in scalars}, **ph)
+        cache[key] = rec.compile()
+    cache[key].run(**scalars, **{f"{k}{l}": a for k, vec in vectors.items()
+                                 for l, a in enumerate(vec)})

@@ -18,10 +18,6 @@ import time
 import numpy as np
 
 
-def _median_step(step, repeats: int) -> float:
-    return _median_steps([step], repeats)[0]
-
-
 def _median_steps(steps: list, repeats: int) -> list[float]:
     """Median wall time (s) of each callable in ``steps``, run in turn (one step of each per
     round, two rounds of warm-up), so that a shared machine's load falls on all alike."""

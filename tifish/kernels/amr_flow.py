@@ -70,19 +70,26 @@ def face_ijk(c: ti.template(), a, b, q):
 
 
 @ti.func
+def face_cells(c: ti.template(), sf, sc, s, a, b, q, g):
+    """(flat face, flat cell above it, flat cell below it) of the own face of component c at
+    loop indices (a, b, q) of block s (`face_ijk`); sf, sc: the face and cell strides."""
+    i0, j0, k0 = face_ijk(c, a, b, q)
+    i, j, k = i0 + g, j0 + g, k0 + g
+    up = flat(sc, s, i, j, k)
+    return flat(sf, s, i, j, k), up, up - (sc[1 + c] if ti.static(c < 2) else 1)
+
+
+@ti.func
 def _correct(f: ti.template(), phi: ti.template(), lay: ti.template(), c: ti.template(),
              nb, B, g, coef):
     """f -= coef (φ[cell above] - φ[cell below]) on the own faces of component c."""
     sc, sf = strides(lay, 0), strides(lay, 1 + c)
-    below = sc[1 + c] if ti.static(c < 2) else 1
     e0, e1 = ti.static(face_extents(c))
     ti.loop_config(serialize=ti.static(serial()))
     for s, a, b in ti.ndrange(nb, B + e0, B + e1):
         for q in range(B):
-            i0, j0, k0 = face_ijk(c, a, b, q)
-            i, j, k = i0 + g, j0 + g, k0 + g
-            up = flat(sc, s, i, j, k)
-            f[flat(sf, s, i, j, k)] -= coef * (phi[up] - phi[up - below])
+            idx, up, dn = face_cells(c, sf, sc, s, a, b, q, g)
+            f[idx] -= coef * (phi[up] - phi[dn])
 
 
 @ti.kernel
@@ -154,19 +161,19 @@ def _momentum_rhs(f: ti.template(), g1: ti.template(), g2: ti.template(), H: ti.
 
 @ti.kernel
 def momentum_rhs_x(f: nd, g1: nd, g2: nd, H: nd, lay: nd, nb: ti.i32, B: ti.i32, g: ti.i32,
-        inv_h: float, nu: float):
+                   inv_h: float, nu: float):
     _momentum_rhs(f, g1, g2, H, lay, 0, nb, B, g, inv_h, nu)
 
 
 @ti.kernel
 def momentum_rhs_y(f: nd, g1: nd, g2: nd, H: nd, lay: nd, nb: ti.i32, B: ti.i32, g: ti.i32,
-        inv_h: float, nu: float):
+                   inv_h: float, nu: float):
     _momentum_rhs(f, g1, g2, H, lay, 1, nb, B, g, inv_h, nu)
 
 
 @ti.kernel
 def momentum_rhs_z(f: nd, g1: nd, g2: nd, H: nd, lay: nd, nb: ti.i32, B: ti.i32, g: ti.i32,
-        inv_h: float, nu: float):
+                   inv_h: float, nu: float):
     _momentum_rhs(f, g1, g2, H, lay, 2, nb, B, g, inv_h, nu)
 
 
@@ -181,34 +188,29 @@ def _ab2_update(f: ti.template(), h_new: ti.template(), h_old: ti.template(),
                 g_p):
     """f += a_new H_new - a_old H_old - g_p (p[above] - p[below]) on the own faces of c."""
     sc, sf = strides(lay, 0), strides(lay, 1 + c)
-    below = sc[1 + c] if ti.static(c < 2) else 1
     e0, e1 = ti.static(face_extents(c))
     ti.loop_config(serialize=ti.static(serial()))
     for s, a, b in ti.ndrange(nb, B + e0, B + e1):
         for q in range(B):
-            i0, j0, k0 = face_ijk(c, a, b, q)
-            i, j, k = i0 + g, j0 + g, k0 + g
-            idx = flat(sf, s, i, j, k)
-            up = flat(sc, s, i, j, k)
-            dp = p[up] - p[up - below]
-            f[idx] += a_new * h_new[idx] - a_old * h_old[idx] - g_p * dp
+            idx, up, dn = face_cells(c, sf, sc, s, a, b, q, g)
+            f[idx] += a_new * h_new[idx] - a_old * h_old[idx] - g_p * (p[up] - p[dn])
 
 
 @ti.kernel
 def ab2_update_x(f: nd, h_new: nd, h_old: nd, p: nd, lay: nd, nb: ti.i32, B: ti.i32, g: ti.i32,
-        a_new: float, a_old: float, g_p: float):
+                 a_new: float, a_old: float, g_p: float):
     _ab2_update(f, h_new, h_old, p, lay, 0, nb, B, g, a_new, a_old, g_p)
 
 
 @ti.kernel
 def ab2_update_y(f: nd, h_new: nd, h_old: nd, p: nd, lay: nd, nb: ti.i32, B: ti.i32, g: ti.i32,
-        a_new: float, a_old: float, g_p: float):
+                 a_new: float, a_old: float, g_p: float):
     _ab2_update(f, h_new, h_old, p, lay, 1, nb, B, g, a_new, a_old, g_p)
 
 
 @ti.kernel
 def ab2_update_z(f: nd, h_new: nd, h_old: nd, p: nd, lay: nd, nb: ti.i32, B: ti.i32, g: ti.i32,
-        a_new: float, a_old: float, g_p: float):
+                 a_new: float, a_old: float, g_p: float):
     _ab2_update(f, h_new, h_old, p, lay, 2, nb, B, g, a_new, a_old, g_p)
 
 
