@@ -16,6 +16,15 @@ body's points from now to the next regrid (sampled so it moves at most half a fi
 between samples), `tifish.amr.tagging.adapted_hierarchy`, then `tifish.amr.regrid.regrid`
 when the blocks changed; the finest box of the body (`tifish.amr.patch.FinestPatch`) keeps
 its shape and moves with the body, so the body's kernels are not compiled again.
+
+Planning ahead. A rebuild's host tables take a few seconds at ℓ/128, while the caller's
+thread steps on one CPU thread. So a plan that keeps the blocks also asks whether the next
+one is likely to change them (the current hierarchy does not hold what two intervals need);
+if so it plans the hierarchy for the next ``LOOKAHEAD`` + 1 intervals now (`ahead`) and
+starts its tables on the worker threads (`tifish.amr.regrid.prepare`). The next plan takes
+it when it holds every block that plan needs, which is the same test a kept hierarchy
+passes; otherwise the prepared tables are dropped and it plans afresh. Checkpoints store
+`ahead`, so a resumed run rebuilds onto the same blocks.
 """
 from __future__ import annotations
 
@@ -75,6 +84,8 @@ class Adaptive:
         self.wall = 0.0
         self.timings = {"plan": 0.0, "rebuild": 0.0, "patch": 0.0}
         self.history: list[dict] = []
+        #: the hierarchy planned ahead, its tables started (`prepare`); None: none
+        self.ahead = None
 
     def swept_points(self, t0: float, t1: float, h: float) -> np.ndarray:
         """The body's points at times from t0 to t1, at most `SAMPLE_TRAVEL` finest cells of
@@ -116,23 +127,35 @@ class Adaptive:
     def regrid(self, flow, dt: float, patch=None):
         """The flow on the adapted hierarchy, or the same flow while its hierarchy still
         holds every block the next interval needs (a rebuild then plans ``LOOKAHEAD``
-        intervals ahead, so it is not needed again at once); moves ``patch`` with the
-        body when the body's swept points come near its edge."""
+        intervals ahead, so it is not needed again at once, or takes `ahead`); moves
+        ``patch`` with the body when the body's swept points come near its edge."""
+        from tifish.amr import host_pool
         from tifish.amr.regrid import regrid
 
         t0 = time.perf_counter()
         survey = self.survey(flow, dt)
         need, pts, n = self.plan(flow, dt, survey=survey)
-        changed = not all(holds(a, b) for a, b in zip(flow.hier.levels, need.levels))
+        changed = not holds_all(flow.hier, need)
+        ahead, self.ahead = self.ahead, None
+        used_ahead = changed and ahead is not None and holds_all(ahead, need)
+        if ahead is not None and not used_ahead:
+            host_pool.forget_prepared()
         new = flow
         if changed:
-            hier, pts, _ = self.plan(flow, dt, LOOKAHEAD, survey)
+            if used_ahead:
+                hier = ahead
+                pts = self.swept_points(flow.time, flow.time + LOOKAHEAD * (n + 1) * dt,
+                                        flow.hier.finest.h)
+            else:
+                hier, pts, _ = self.plan(flow, dt, LOOKAHEAD, survey)
             t1 = time.perf_counter()
             self.timings["plan"] += t1 - t0
             new = regrid(flow, hier)
+            host_pool.forget_prepared()     # anything prepared and not taken
             new.forcings = flow.forcings
             self.timings["rebuild"] += time.perf_counter() - t1
         else:
+            self.prepare_ahead(flow, dt, survey)
             self.timings["plan"] += time.perf_counter() - t0
         t2 = time.perf_counter()
         if patch is not None and (changed or not patch.holds(pts, self.margin)):
@@ -142,14 +165,35 @@ class Adaptive:
         self.regrids += int(changed)
         self.wall += time.perf_counter() - t0
         self.history.append({"step": flow.step_count, "time": flow.time, "changed": changed,
+                             "ahead": used_ahead, "prepared": self.ahead is not None,
                              "interval": n, "cells": new.hier.active_cells_per_level()})
         return new
+
+    def prepare_ahead(self, flow, dt: float, survey: tuple) -> None:
+        """When the next plan is likely to rebuild (the flow's hierarchy does not hold what
+        two intervals need), plan it now for ``LOOKAHEAD`` + 1 intervals and start its
+        tables (module docstring)."""
+        soon, _, _ = self.plan(flow, dt, 2, survey)
+        if not holds_all(flow.hier, soon):
+            self.resume_ahead(flow, self.plan(flow, dt, LOOKAHEAD + 1, survey)[0])
+
+    def resume_ahead(self, flow, hierarchy) -> None:
+        """Take ``hierarchy`` as `ahead` of ``flow`` and start its tables (a checkpoint's)."""
+        from tifish.amr.regrid import prepare
+
+        self.ahead = hierarchy
+        prepare(flow, hierarchy)
 
 
 #: Intervals a rebuilt hierarchy plans for.
 LOOKAHEAD = 3
 #: Finest cells a body point moves between two of the times it is tagged at.
 SAMPLE_TRAVEL = 2
+
+
+def holds_all(have, need) -> bool:
+    """Whether hierarchy ``have`` holds every block of every level of ``need``."""
+    return all(holds(a, b) for a, b in zip(have.levels, need.levels))
 
 
 def holds(have, need) -> bool:

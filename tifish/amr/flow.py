@@ -83,6 +83,20 @@ def _face_tables(hierarchy: Hierarchy, c: int, sides) -> list:
     return out[::-1]
 
 
+def flux_tables(hierarchy: Hierarchy, tangential: bool, normal: bool) -> list:
+    """Host rows per finer level of the refluxing (`momentum_flux_rows`)."""
+    r = hierarchy.refine_ratio
+    return [momentum_flux_rows(hierarchy.levels[l], hierarchy.levels[l - 1], r, tangential,
+                               normal) for l in range(1, hierarchy.n_levels)]
+
+
+def table_jobs(hierarchy: Hierarchy, sides, tangential: bool, normal: bool) -> list:
+    """The host jobs (function, arguments) of a flow's tables on ``hierarchy``: the three
+    components' face tables, then the refluxing rows (`AMRFlow.reflux_tangential`, …)."""
+    return ([(_face_tables, (hierarchy, c, tuple(sides))) for c in range(3)]
+            + [(flux_tables, (hierarchy, bool(tangential), bool(normal)))])
+
+
 class AMRFlow:
     """Projection solver on ``hierarchy`` (periodic). density: kg/m³; viscosity: Pa s;
     tolerance: the composite Poisson solve's relative residual, or, with ``velocity_scale``
@@ -109,8 +123,9 @@ class AMRFlow:
         self.tolerance = float(tolerance)
         self.velocity_scale = velocity_scale
         # the host tables on worker threads (`host_pool`) while the Poisson solver builds
-        faces = [host_pool.submit(_face_tables, hierarchy, c, sides) for c in range(3)]
-        fluxes = host_pool.submit(self._flux_tables, hierarchy)
+        *faces, fluxes = [host_pool.submit(fn, *args) for fn, args in
+                          table_jobs(hierarchy, sides, self.reflux_tangential,
+                                     self.reflux_normal)]
         self.poisson = CompositePoisson(hierarchy, dtype,
                                         reuse=reuse.poisson if reuse is not None else None)
         self.levels = [LevelFlow(lay, dtype) for lay in hierarchy.levels]
@@ -121,7 +136,7 @@ class AMRFlow:
                 if restrict is not None:
                     lf.restrict[c] = tuple(device.index_array(a) for a in restrict)
         # the refluxing rows belong to the hierarchy: built with it, not in the first step
-        self._flux_rows = self._upload_flux_rows(*fluxes.result())
+        self._flux_rows = self._upload_flux_rows(fluxes.result())
         self.sides = (reuse.sides if reuse is not None
                       else SideFaces(hierarchy.levels[0], sides, inflow, dtype))
         self.conv_speed = FlowSolver._convective_speed(self)
@@ -210,24 +225,19 @@ class AMRFlow:
             return
         replayed(self.__dict__.setdefault("_graphs", {}), key, body, self, scalars)
 
-    def _flux_tables(self, hierarchy: Hierarchy) -> tuple:
-        """(key, host rows per finer level) of the refluxing (`momentum_flux_rows`)."""
-        key = (tuple(id(lay) for lay in hierarchy.levels), self.reflux_tangential,
-               self.reflux_normal)
-        r = hierarchy.refine_ratio
-        return key, [momentum_flux_rows(hierarchy.levels[l], hierarchy.levels[l - 1], r,
-                                        self.reflux_tangential, self.reflux_normal)
-                     for l in range(1, hierarchy.n_levels)]
+    def _flux_key(self) -> tuple:
+        return (tuple(id(lay) for lay in self.hier.levels), self.reflux_tangential,
+                self.reflux_normal)
 
-    def _upload_flux_rows(self, key, rows) -> tuple:
-        return key, [[device.DeviceFluxRows(t, self.dtype) for t in groups] for groups in rows]
+    def _upload_flux_rows(self, rows) -> tuple:
+        return self._flux_key(), [[device.DeviceFluxRows(t, self.dtype) for t in groups]
+                                  for groups in rows]
 
     def _check_flux_rows(self) -> None:
         """The refluxing rows for the current switches (rebuilt if a switch changed)."""
-        key = (tuple(id(lay) for lay in self.hier.levels), self.reflux_tangential,
-               self.reflux_normal)
-        if self._flux_rows is None or self._flux_rows[0] != key:
-            self._flux_rows = self._upload_flux_rows(*self._flux_tables(self.hier))
+        if self._flux_rows is None or self._flux_rows[0] != self._flux_key():
+            self._flux_rows = self._upload_flux_rows(flux_tables(
+                self.hier, self.reflux_tangential, self.reflux_normal))
 
     def project(self, dt: float | None) -> None:
         """Make the composite velocity divergence free; with ``dt``, p += ρ ψ / dt."""

@@ -76,6 +76,11 @@ class Hierarchy:
             blocks.append(np.stack(np.meshgrid(*rng, indexing="ij"), -1).reshape(-1, 3))
         return cls(cells0, h0, fine_blocks=blocks, **kw)
 
+    def signature(self) -> tuple:
+        """Hashable: the ratio, the box's origin and every level's `LevelLayout.signature`."""
+        return (self.refine_ratio, tuple(self.origin), self.periodic,
+                tuple(lay.signature() for lay in self.levels))
+
     @property
     def n_levels(self) -> int:
         return len(self.levels)

@@ -7,11 +7,18 @@ array operations, so worker threads build them side by side (measured on two cor
 finest level's five ghost tables 1.46 s serially, 0.95 s in two threads) while the caller's
 thread uploads what is ready: Taichi is only ever called from the caller's thread. Each job
 returns its own tables, so the result is the same as a serial build, bit for bit.
+
+A regrid's tables can also be started ahead (`prepare`), while the old hierarchy still
+steps (`tifish.amr.adapt`): the caller's thread runs Taichi on one CPU thread on a two-core
+machine, so the second core is idle meanwhile. A later `submit` of the same job (the same
+function and arguments, layouts compared by their blocks: `signature`) takes the prepared
+result instead of building it again.
 """
 from __future__ import annotations
 
 import os
 from concurrent.futures import Future, ThreadPoolExecutor
+from functools import partial
 
 _pool: ThreadPoolExecutor | None = None
 
@@ -20,6 +27,7 @@ def _forget_pool() -> None:
     # a forked child has none of the parent's threads: it must start its own pool
     global _pool
     _pool = None
+    _prepared.clear()
 
 
 if hasattr(os, "register_at_fork"):
@@ -31,12 +39,64 @@ def workers() -> int:
     return max(1, min(8, os.cpu_count() or 1))
 
 
-def submit(fn, *args, **kwargs) -> Future:
-    """Run ``fn(*args, **kwargs)`` (NumPy only, no Taichi call) on a worker thread."""
+def _start(fn, *args) -> Future:
     global _pool
     if _pool is None:
         _pool = ThreadPoolExecutor(workers(), thread_name_prefix="tifish-host")
-    return _pool.submit(fn, *args, **kwargs)
+    return _pool.submit(fn, *args)
+
+
+def submit(fn, *args) -> Future:
+    """Run ``fn(*args)`` (NumPy only, no Taichi call) on a worker thread; a job `prepare`
+    started already is not started again."""
+    if _prepared:
+        job = _prepared.pop(job_key(fn, args), None)
+        if job is not None:
+            return job
+    return _start(fn, *args)
+
+
+#: jobs started ahead by `prepare`, by `job_key`
+_prepared: dict[tuple, Future] = {}
+
+
+def signature(x):
+    """A hashable stand-in for a job's argument: objects with a ``signature()`` (layouts,
+    hierarchies) by it, lists and tuples item by item, anything else as itself."""
+    sig = getattr(x, "signature", None)
+    if callable(sig):
+        return sig()
+    if isinstance(x, (list, tuple)):
+        return tuple(signature(v) for v in x)
+    return x
+
+
+def job_key(fn, args: tuple) -> tuple:
+    """What makes two jobs the same: the function (a `functools.partial`'s own arguments
+    included) and the arguments' `signature`."""
+    if isinstance(fn, partial):
+        return job_key(fn.func, fn.args + tuple(args)) + (signature(tuple(sorted(
+            fn.keywords.items()))),)
+    return (fn.__module__, fn.__qualname__, signature(tuple(args)))
+
+
+def prepare(fn, *args) -> None:
+    """Start ``fn(*args)`` now, for a later `submit` of the same job."""
+    key = job_key(fn, args)
+    if key not in _prepared:
+        _prepared[key] = _start(fn, *args)
+
+
+def prepared() -> int:
+    """Jobs started ahead and not yet taken."""
+    return len(_prepared)
+
+
+def forget_prepared() -> None:
+    """Drop the jobs started ahead and not taken (those not running yet are cancelled)."""
+    for job in _prepared.values():
+        job.cancel()
+    _prepared.clear()
 
 
 def run_all(jobs) -> list:

@@ -47,6 +47,7 @@ class LevelLayout:
     keys: np.ndarray = field(init=False, repr=False)
     _dense: np.ndarray | None = field(init=False, repr=False, compare=False, default=None)
     _neighbours: np.ndarray | None = field(init=False, repr=False, compare=False, default=None)
+    _signature: tuple | None = field(init=False, repr=False, compare=False, default=None)
 
     def __post_init__(self):
         if self.block % 2 or self.block < 2:
@@ -87,6 +88,14 @@ class LevelLayout:
     def size(self) -> int:
         """Length of a flat cell array of the level (ghosts included)."""
         return self.n_blocks * self.n ** 3
+
+    def signature(self) -> tuple:
+        """What a level's tables depend on, hashable: two layouts with the same signature
+        have the same tables (`tifish.amr.host_pool.job_key`)."""
+        if self._signature is None:
+            self._signature = (self.h, tuple(self.cells), self.block, self.ghost,
+                               tuple(self.periodic), self.keys.tobytes())
+        return self._signature
 
     def index_bytes(self) -> int:
         """Memory of the block index: one int64 key per active block."""

@@ -31,9 +31,8 @@ import taichi as ti
 from tifish.amr import device, host_pool
 from tifish.amr.bottom import DirectBottom
 from tifish.amr.ghosts import build_ghost_table, concat_tables, split_by_colour
-from tifish.amr.poisson_tables import composite_tables, level_jobs
+from tifish.amr.poisson_tables import composite_tables, fresh_levels, level_jobs
 from tifish.amr.hierarchy import Hierarchy
-from tifish.amr.layout import LevelLayout
 from tifish.amr.mg_level import MGLevel as _MGLevel, coarse_chain
 from tifish.amr import sequences as S
 from tifish.amr.replay import direct, replayed
@@ -59,22 +58,17 @@ class CompositePoisson:
         self.hier = hierarchy
         self.dtype = dtype
         self.pre, self.post = int(pre), int(post)
-        L = hierarchy.n_levels
-        r = hierarchy.refine_ratio
         lv = hierarchy.levels
         self.mg: list[_MGLevel] = []
         amr_mg: dict[int, _MGLevel] = {}
         if reuse is not None and (reuse.dtype != dtype or reuse.hier.levels[0].keys.tobytes()
                                   != lv[0].keys.tobytes() or reuse.hier.levels[0].h != lv[0].h):
             raise ValueError("a reused solver must have the same level 0 and precision")
-        for l in range(L - 1, -1 if reuse is None else 0, -1):
-            m = _MGLevel(lv[l], dtype, l)
-            amr_mg[l] = m
+        for lay, l, kind in fresh_levels(hierarchy, reuse is not None):
+            m = _MGLevel(lay, dtype, l, kind)
+            if kind == "amr":
+                amr_mg[l] = m
             self.mg.append(m)
-            if l > 0 and r == 4:
-                half = LevelLayout(2 * lv[l].h, tuple(c // 2 for c in lv[l].cells),
-                                   lv[l].block // 2, 1, lv[l].blocks, hierarchy.periodic)
-                self.mg.append(_MGLevel(half, dtype, l, "half"))
         fresh = len(self.mg)
         if reuse is None:
             self.mg.extend(coarse_chain(lv[0], dtype))
@@ -88,7 +82,8 @@ class CompositePoisson:
         build = self.mg[:fresh] if reuse is not None else self.mg
         # the host tables of every level and of the composite operator on worker threads
         composite = host_pool.submit(composite_tables, hierarchy)
-        jobs = [level_jobs(m) for m in build]
+        jobs = [level_jobs(m.layout, m.ghost_parent.layout if m.ghost_parent else None,
+                           m.coarse.layout if m.coarse else None) for m in build]
         futures = [{k: host_pool.submit(job) for k, job in j.items()} for j in jobs]
         for m, f in zip(build, futures):
             self._device_tables(m, {k: v.result() for k, v in f.items()})

@@ -8,24 +8,54 @@ import numpy as np
 
 from tifish.amr.ghosts import build_ghost_table
 from tifish.amr.hierarchy import Hierarchy
+from tifish.amr.layout import LevelLayout
 from tifish.amr.transfer import prolongation_table, reflux_table, restriction_table
 
 
-def level_jobs(m) -> dict:
-    """Level m's host tables as independent jobs (NumPy only: they run on worker
-    threads, the finest level's split so that no one job holds up the rest)."""
-    gp = m.ghost_parent
-    pl = gp.layout if gp else None
-    rg = round(pl.h / m.layout.h) if gp else 1
-    jobs = {"face": partial(build_ghost_table, m.layout, pl, rg, "face"),
+def level_jobs(layout: LevelLayout, parent: LevelLayout | None,
+               coarse: LevelLayout | None) -> dict:
+    """The host tables of the multigrid level on ``layout`` as independent jobs (NumPy
+    only: they run on worker threads, the finest level's split so that no one job holds up
+    the rest). parent: the layout its coarse-fine ghosts read (None on the uniform chain);
+    coarse: the next multigrid level's (None at the bottom), refluxed onto when it is the
+    parent."""
+    rg = round(parent.h / layout.h) if parent is not None else 1
+    jobs = {"face": partial(build_ghost_table, layout, parent, rg, "face"),
             # every other ghost; "all" = face + rest (the face rows are built once)
-            "rest": partial(build_ghost_table, m.layout, pl, rg, "rest")}
-    if m.coarse is not None:
-        rc = round(m.coarse.layout.h / m.layout.h)
-        jobs["restrict"] = partial(restriction_table, m.layout, m.coarse.layout, rc)
-        jobs["prolong"] = partial(prolongation_table, m.layout, m.coarse.layout, rc)
-        if m.coarse is gp:
-            jobs["reflux"] = partial(reflux_table, m.layout, gp.layout, rg)
+            "rest": partial(build_ghost_table, layout, parent, rg, "rest")}
+    if coarse is not None:
+        rc = round(coarse.h / layout.h)
+        jobs["restrict"] = partial(restriction_table, layout, coarse, rc)
+        jobs["prolong"] = partial(prolongation_table, layout, coarse, rc)
+        if coarse is parent:
+            jobs["reflux"] = partial(reflux_table, layout, parent, rg)
+    return jobs
+
+
+def fresh_levels(hier: Hierarchy, reuse: bool) -> list[tuple[LevelLayout, int, str]]:
+    """(layout, refinement level, kind) of the multigrid levels a solver on ``hier`` builds
+    from the finest down: each refinement level ("amr") and, at ratio 4, the same blocks at
+    twice the spacing ("half"); level 0 too unless it is reused (a regrid)."""
+    r, lv = hier.refine_ratio, hier.levels
+    out = []
+    for l in range(hier.n_levels - 1, 0 if reuse else -1, -1):
+        out.append((lv[l], l, "amr"))
+        if l > 0 and r == 4:
+            out.append((LevelLayout(2 * lv[l].h, tuple(c // 2 for c in lv[l].cells),
+                                    lv[l].block // 2, 1, lv[l].blocks, hier.periodic),
+                        l, "half"))
+    return out
+
+
+def regrid_jobs(hier: Hierarchy) -> list:
+    """The host jobs (function, arguments) of a solver on ``hier`` that reuses level 0's:
+    the composite tables, then every fresh level's (`level_jobs`), in the order
+    `tifish.amr.poisson.CompositePoisson` submits them."""
+    plan = fresh_levels(hier, reuse=True)
+    below = [lay for lay, _, _ in plan[1:]] + [hier.levels[0]]
+    jobs = [(composite_tables, (hier,))]
+    for (lay, l, _), coarse in zip(plan, below):
+        jobs += [(job, ()) for job in level_jobs(lay, hier.levels[l - 1], coarse).values()]
     return jobs
 
 

@@ -47,6 +47,34 @@ def same_level0(a: Hierarchy, b: Hierarchy) -> bool:
             and np.allclose(a.origin, b.origin) and a.periodic == b.periodic)
 
 
+def _transfer_jobs(old: Hierarchy, new: Hierarchy) -> list:
+    """The host jobs (function, arguments) of the level transfers, levels 1.. of ``new``."""
+    return [(LevelTransfer, (new.levels[l - 1], new.levels[l],
+                             old.levels[l] if l < old.n_levels else None, new.refine_ratio))
+            for l in range(1, new.n_levels)]
+
+
+def host_jobs(flow, hierarchy: Hierarchy) -> list:
+    """Every host job (function, arguments) of ``regrid(flow, hierarchy)``: the transfers,
+    the new flow's tables and its Poisson solver's."""
+    from tifish.amr.flow import table_jobs
+    from tifish.amr.poisson_tables import regrid_jobs
+
+    return (_transfer_jobs(flow.hier, hierarchy)
+            + table_jobs(hierarchy, flow.boundary.codes(), flow.reflux_tangential,
+                         flow.reflux_normal)
+            + regrid_jobs(hierarchy))
+
+
+def prepare(flow, hierarchy: Hierarchy) -> None:
+    """Start the host tables of a later ``regrid(flow, hierarchy)`` now, on the worker
+    threads, while ``flow`` steps on (`tifish.amr.host_pool.prepare`): that regrid then
+    only uploads them. The jobs read the layouts alone, so the regrid's result is the same
+    bit for bit."""
+    for fn, args in host_jobs(flow, hierarchy):
+        host_pool.prepare(fn, *args)
+
+
 def regrid(flow, hierarchy: Hierarchy):
     """A new `AMRFlow` on ``hierarchy`` (its level 0, ratio and block size those of
     ``flow.hier``) carrying ``flow``'s state (module docstring)."""
@@ -54,11 +82,9 @@ def regrid(flow, hierarchy: Hierarchy):
 
     if not same_level0(flow.hier, hierarchy):
         raise ValueError("a regrid keeps level 0, the ratio and the box")
-    r = hierarchy.refine_ratio
     # the transfers' tables depend on the layouts alone: built on worker threads meanwhile
-    moves = {l: host_pool.submit(LevelTransfer, hierarchy.levels[l - 1], hierarchy.levels[l],
-                                 flow.hier.levels[l] if l < flow.hier.n_levels else None, r)
-             for l in range(1, hierarchy.n_levels)}
+    moves = {l: host_pool.submit(fn, *args)
+             for l, (fn, args) in enumerate(_transfer_jobs(flow.hier, hierarchy), 1)}
     new = AMRFlow(hierarchy, flow.dtype, flow.density, flow.density * flow.nu,
                   tolerance=flow.tolerance, velocity_scale=flow.velocity_scale,
                   boundary=flow.boundary, reuse=flow)

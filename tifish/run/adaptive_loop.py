@@ -113,6 +113,9 @@ class AdaptiveFlowRun(RefinedFlowRun):
         out["amr:patch_lo"] = np.asarray(self.patch.lo)
         out["amr:next_step"] = np.asarray(self.adapt.next_step)
         out["amr:regrids"] = np.asarray(self.adapt.regrids)
+        if self.adapt.ahead is not None:
+            for l, lay in enumerate(self.adapt.ahead.levels[1:], 1):
+                out[f"amr:ahead:{l}"] = lay.blocks
         out["amr:cells"] = np.asarray(self._cells, dtype=np.int64).reshape(-1, self.cfg.levels)
         return out
 
@@ -126,10 +129,14 @@ class AdaptiveFlowRun(RefinedFlowRun):
             raise SnapshotMismatch("checkpoint is not of an adaptive run with "
                                    f"{self.hier.n_levels} levels")
         lv = self.hier.levels
-        hier = Hierarchy(lv[0].cells, lv[0].h, refine_ratio=self.hier.refine_ratio,
-                         block=lv[-1].block, ghost=lv[0].ghost, periodic=self.hier.periodic,
-                         fine_blocks=[arrays[f"blocks:{l}"] for l in levels[1:]],
-                         origin=self.hier.origin)
+
+        def hierarchy(fine_blocks):
+            return Hierarchy(lv[0].cells, lv[0].h, refine_ratio=self.hier.refine_ratio,
+                             block=lv[-1].block, ghost=lv[0].ghost,
+                             periodic=self.hier.periodic, fine_blocks=fine_blocks,
+                             origin=self.hier.origin)
+
+        hier = hierarchy([arrays[f"blocks:{l}"] for l in levels[1:]])
         if not same_level0(hier, self.hier) or not np.array_equal(arrays["blocks:0"],
                                                                    lv[0].blocks):
             raise SnapshotMismatch("checkpoint's level 0 differs from this run's")
@@ -141,6 +148,10 @@ class AdaptiveFlowRun(RefinedFlowRun):
         self.adapt.next_step = int(arrays["amr:next_step"])
         self._adapted = True
         self.adapt.regrids = int(arrays["amr:regrids"])
+        self.adapt.ahead = None
+        if "amr:ahead:1" in arrays:     # a hierarchy planned ahead, its tables started again
+            self.adapt.resume_ahead(flow, hierarchy([arrays[f"amr:ahead:{l}"]
+                                                     for l in levels[1:]]))
         self._cells = [list(map(int, c)) for c in arrays["amr:cells"]]
 
     def _fluid_datasets(self, n: int) -> dict[str, np.ndarray]:
