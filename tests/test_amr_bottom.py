@@ -10,10 +10,12 @@ def _init():
     tifish.init(arch="cpu", precision="f64", quiet=True)
 
 
+@pytest.mark.parametrize("separable", [True, False])
 @pytest.mark.parametrize("periodic", [(False, False, False), (True, False, True)])
-def test_direct_bottom_solves_the_level_as_a_dense_stencil_says(periodic):
-    """The factorised coarsest level (`tifish.amr.bottom`) against the 7-point Laplacian
-    applied by NumPy to the dense array (mirror images at walls, wraps on periodic axes)."""
+def test_direct_bottom_solves_the_level_as_a_dense_stencil_says(periodic, separable):
+    """The coarsest level solved directly (`tifish.amr.bottom`: fast diagonalisation and
+    the sparse LU) against the 7-point Laplacian applied by NumPy to the dense array
+    (mirror images at walls, wraps on periodic axes)."""
     import numpy as np
 
     from tifish.amr import device
@@ -30,7 +32,9 @@ def test_direct_bottom_solves_the_level_as_a_dense_stencil_says(periodic):
     rhs[flat] = rng.standard_normal(len(flat))
     rhs[flat] -= rhs[flat].mean()
     x = device.real_array(np.zeros(lay.size), ti.f64)
-    DirectBottom(lay).solve(x, device.real_array(rhs, ti.f64))
+    bottom = DirectBottom(lay, separable=separable)
+    assert (bottom.separable is not None) == separable
+    bottom.solve(x, device.real_array(rhs, ti.f64))
     dense = np.zeros(cells)
     dense[tuple(G.T)] = x.to_numpy()[flat]
     padded = np.pad(dense, 1, mode="edge")

@@ -78,3 +78,67 @@ def test_a_forked_child_builds_with_its_own_threads():
 
 def _child_jobs():
     return host_pool.run_all([lambda k=k: k for k in range(3)])
+
+
+_calls = []
+
+
+def _count_blocks(layout, k):
+    _calls.append(k)
+    return layout.n_blocks + k
+
+
+def test_a_prepared_job_is_taken_by_the_same_job_on_equal_layouts():
+    """`prepare` runs a job once; a `submit` of it on another but equal layout takes the
+    prepared result; a different argument is a different job; `forget_prepared` drops."""
+    from tifish.amr.layout import LevelLayout
+
+    def layout(blocks):
+        return LevelLayout(0.1, (16, 16, 16), 8, 2, np.asarray(blocks), (True,) * 3)
+
+    _calls.clear()
+    host_pool.prepare(_count_blocks, layout([[0, 0, 0], [1, 0, 0]]), 10)
+    host_pool.prepare(_count_blocks, layout([[0, 0, 0], [1, 0, 0]]), 10)   # not twice
+    assert host_pool.prepared() == 1
+    # blocks given in another order: the same layout (sorted by key)
+    job = host_pool.submit(_count_blocks, layout([[1, 0, 0], [0, 0, 0]]), 10)
+    assert job.result() == 12 and _calls == [10] and host_pool.prepared() == 0
+    host_pool.prepare(_count_blocks, layout([[0, 0, 0]]), 20)
+    assert host_pool.submit(_count_blocks, layout([[0, 0, 0]]), 21).result() == 22
+    assert host_pool.submit(_count_blocks, layout([[0, 1, 0]]), 20).result() == 21
+    assert host_pool.prepared() == 1
+    host_pool.forget_prepared()
+    assert host_pool.prepared() == 0
+    assert sorted(_calls) == [10, 20, 20, 21]
+
+
+def test_a_regrid_onto_prepared_tables_is_the_unprepared_one():
+    """`tifish.amr.regrid.prepare` builds every host job the regrid submits (none is left
+    over or built again), and the flow it gives is bit for bit the cold regrid's, one step
+    on."""
+    from tifish.amr.flow import AMRFlow
+    from tifish.amr.hierarchy import Hierarchy
+    from tifish.amr.regrid import prepare, regrid
+
+    tifish.init(arch="cpu", precision="f64", quiet=True)
+    boxes = [((0.25, 0.25, 0.25), (0.75, 0.75, 0.75)), ((0.375, 0.375, 0.375), (0.625, 0.625, 0.5))]
+    old = Hierarchy.from_boxes((16, 16, 16), 1.0 / 16, boxes, refine_ratio=2, block=8)
+    moved = [((a[0] + 0.125, a[1], a[2]), (b[0] + 0.125, b[1], b[2])) for a, b in boxes]
+    new = Hierarchy.from_boxes((16, 16, 16), 1.0 / 16, moved, refine_ratio=2, block=8)
+    flow = AMRFlow(old, ti.f64, 1.0, 0.01)
+    rng = np.random.default_rng(3)
+    for lf in flow.levels:
+        for u in lf.u:
+            u.from_numpy(rng.standard_normal(u.shape))
+    flow.project(None)
+    cold = regrid(flow, new)
+    prepare(flow, Hierarchy.from_boxes((16, 16, 16), 1.0 / 16, moved, refine_ratio=2,
+                                       block=8))
+    assert host_pool.prepared() >= 10
+    warm = regrid(flow, new)
+    assert host_pool.prepared() == 0
+    for g in (cold, warm):
+        g.step(1e-3)
+    for a, b in zip(cold.levels, warm.levels):
+        for c in range(3):
+            assert np.array_equal(a.u[c].to_numpy(), b.u[c].to_numpy())

@@ -19,12 +19,12 @@ its shape and moves with the body, so the body's kernels are not compiled again.
 
 Planning ahead. A rebuild's host tables take a few seconds at ℓ/128, while the caller's
 thread steps on one CPU thread. So a plan that keeps the blocks also asks whether the next
-one is likely to change them (the current hierarchy does not hold what two intervals need);
-if so it plans the hierarchy for the next ``LOOKAHEAD`` + 1 intervals now (`ahead`) and
-starts its tables on the worker threads (`tifish.amr.regrid.prepare`). The next plan takes
-it when it holds every block that plan needs, which is the same test a kept hierarchy
-passes; otherwise the prepared tables are dropped and it plans afresh. Checkpoints store
-`ahead`, so a resumed run rebuilds onto the same blocks.
+one may change them (the current hierarchy does not hold what two intervals need); if so it
+plans now the hierarchy a rebuild now would get (``LOOKAHEAD`` intervals: `ahead`) and
+starts its tables on the worker threads (`tifish.amr.regrid.prepare`). Later plans keep
+`ahead` while it holds what two intervals need, and a rebuild takes it when it holds what
+the next interval needs: the test a kept hierarchy passes. Otherwise the prepared tables are
+dropped. Checkpoints store `ahead`, so a resumed run rebuilds onto the same blocks.
 """
 from __future__ import annotations
 
@@ -136,17 +136,17 @@ class Adaptive:
         survey = self.survey(flow, dt)
         need, pts, n = self.plan(flow, dt, survey=survey)
         changed = not holds_all(flow.hier, need)
-        ahead, self.ahead = self.ahead, None
-        used_ahead = changed and ahead is not None and holds_all(ahead, need)
-        if ahead is not None and not used_ahead:
-            host_pool.forget_prepared()
+        used_ahead = changed and self.ahead is not None and holds_all(self.ahead, need)
         new = flow
+        waiting = host_pool.pending() if used_ahead else 0
         if changed:
+            ahead, self.ahead = self.ahead, None
             if used_ahead:
                 hier = ahead
                 pts = self.swept_points(flow.time, flow.time + LOOKAHEAD * (n + 1) * dt,
                                         flow.hier.finest.h)
             else:
+                host_pool.forget_prepared()
                 hier, pts, _ = self.plan(flow, dt, LOOKAHEAD, survey)
             t1 = time.perf_counter()
             self.timings["plan"] += t1 - t0
@@ -166,16 +166,22 @@ class Adaptive:
         self.wall += time.perf_counter() - t0
         self.history.append({"step": flow.step_count, "time": flow.time, "changed": changed,
                              "ahead": used_ahead, "prepared": self.ahead is not None,
+                             "unfinished": waiting,
                              "interval": n, "cells": new.hier.active_cells_per_level()})
         return new
 
     def prepare_ahead(self, flow, dt: float, survey: tuple) -> None:
-        """When the next plan is likely to rebuild (the flow's hierarchy does not hold what
-        two intervals need), plan it now for ``LOOKAHEAD`` + 1 intervals and start its
-        tables (module docstring)."""
+        """When the next plan may rebuild (the flow's hierarchy does not hold what two
+        intervals need), plan the rebuild now and start its tables, unless the hierarchy
+        planned ahead already holds those two intervals (module docstring)."""
+        from tifish.amr import host_pool
+
         soon, _, _ = self.plan(flow, dt, 2, survey)
-        if not holds_all(flow.hier, soon):
-            self.resume_ahead(flow, self.plan(flow, dt, LOOKAHEAD + 1, survey)[0])
+        if holds_all(flow.hier, soon) or (self.ahead is not None
+                                          and holds_all(self.ahead, soon)):
+            return
+        host_pool.forget_prepared()
+        self.resume_ahead(flow, self.plan(flow, dt, LOOKAHEAD, survey)[0])
 
     def resume_ahead(self, flow, hierarchy) -> None:
         """Take ``hierarchy`` as `ahead` of ``flow`` and start its tables (a checkpoint's)."""

@@ -92,6 +92,11 @@ def prepared() -> int:
     return len(_prepared)
 
 
+def pending() -> int:
+    """Jobs started ahead that are not finished yet."""
+    return sum(not job.done() for job in _prepared.values())
+
+
 def forget_prepared() -> None:
     """Drop the jobs started ahead and not taken (those not running yet are cancelled)."""
     for job in _prepared.values():
