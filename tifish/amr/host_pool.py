@@ -10,9 +10,13 @@ returns its own tables, so the result is the same as a serial build, bit for bit
 
 A regrid's tables can also be started ahead (`prepare`), while the old hierarchy still
 steps (`tifish.amr.adapt`): the caller's thread runs Taichi on one CPU thread on a two-core
-machine, so the second core is idle meanwhile. A later `submit` of the same job (the same
-function and arguments, layouts compared by their blocks: `signature`) takes the prepared
-result instead of building it again.
+machine, so the second core is idle meanwhile. Those jobs run in a worker *process*, not a
+thread: a Taichi launch holds the interpreter lock, and a busy Python thread beside the
+stepping one doubled its step here (5 steps at ℓ/128: 0.91 s alone, 1.87 s with a thread
+spinning, which itself got a quarter of its idle speed). The process is started once
+(`tifish.amr.table_worker`); where none can be started or it stopped, threads do it. A later `submit` of the same job (the same function and arguments, layouts compared by
+their blocks: `signature`) takes the prepared result instead of building it again; the
+results are the same NumPy computations, so bit for bit the same tables.
 """
 from __future__ import annotations
 
@@ -21,12 +25,15 @@ from concurrent.futures import Future, ThreadPoolExecutor
 from functools import partial
 
 _pool: ThreadPoolExecutor | None = None
+_process = None             # the `tifish.amr.table_worker.TableWorker`
+_no_process = False
 
 
 def _forget_pool() -> None:
-    # a forked child has none of the parent's threads: it must start its own pool
-    global _pool
+    # a forked child has none of the parent's threads or processes: it starts its own
+    global _pool, _process
     _pool = None
+    _process = None
     _prepared.clear()
 
 
@@ -52,8 +59,25 @@ def submit(fn, *args) -> Future:
     if _prepared:
         job = _prepared.pop(job_key(fn, args), None)
         if job is not None:
-            return job
+            return _Taken(job)
     return _start(fn, *args)
+
+
+class _Taken:
+    """A prepared job handed to `submit`'s caller: its result read from the worker's file
+    (`tifish.amr.table_worker.Stored`) when asked for."""
+
+    def __init__(self, job: Future):
+        self.job = job
+
+    def done(self) -> bool:
+        return self.job.done()
+
+    def result(self):
+        from tifish.amr.table_worker import Stored
+
+        value = self.job.result()
+        return value.load() if isinstance(value, Stored) else value
 
 
 #: jobs started ahead by `prepare`, by `job_key`
@@ -81,10 +105,27 @@ def job_key(fn, args: tuple) -> tuple:
 
 
 def prepare(fn, *args) -> None:
-    """Start ``fn(*args)`` now, for a later `submit` of the same job."""
+    """Start ``fn(*args)`` now in the worker process (picklable: module-level functions,
+    layouts), for a later `submit` of the same job."""
     key = job_key(fn, args)
     if key not in _prepared:
-        _prepared[key] = _start(fn, *args)
+        _prepared[key] = _start_ahead(fn, *args)
+
+
+def _start_ahead(fn, *args) -> Future:
+    global _process, _no_process
+    if not _no_process:
+        from tifish.amr.table_worker import TableWorker
+
+        try:
+            if _process is None:
+                _process = TableWorker()
+            if _process.alive():
+                return _process.submit(fn, *args)
+        except OSError:
+            pass
+        _no_process = True
+    return _start(fn, *args)
 
 
 def prepared() -> int:
@@ -98,9 +139,15 @@ def pending() -> int:
 
 
 def forget_prepared() -> None:
-    """Drop the jobs started ahead and not taken (those not running yet are cancelled)."""
+    """Drop the jobs started ahead and not taken (those not finished are cancelled, the
+    files of those finished removed)."""
+    from tifish.amr.table_worker import Stored
+
     for job in _prepared.values():
-        job.cancel()
+        if not job.cancel() and job.done() and job.exception() is None:
+            value = job.result()
+            if isinstance(value, Stored):
+                value.discard()
     _prepared.clear()
 
 

@@ -89,6 +89,14 @@ class LevelLayout:
         """Length of a flat cell array of the level (ghosts included)."""
         return self.n_blocks * self.n ** 3
 
+    def __getstate__(self) -> dict:
+        # a layout sent to the worker process (`tifish.amr.host_pool.prepare`) goes without
+        # its look-up caches (the dense one is up to 64 MB): they are rebuilt on use
+        state = dict(self.__dict__)
+        for cache in ("_dense", "_neighbours", "_signature"):
+            state.pop(cache, None)
+        return state
+
     def signature(self) -> tuple:
         """What a level's tables depend on, hashable: two layouts with the same signature
         have the same tables (`tifish.amr.host_pool.job_key`)."""

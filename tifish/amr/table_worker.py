@@ -1,0 +1,151 @@
+"""A worker process for host tables started ahead (`tifish.amr.host_pool.prepare`).
+
+Why a process of its own and not `multiprocessing`: a spawned `multiprocessing` child imports
+the parent's main module again, and a user's script without a ``__main__`` guard would run
+its whole simulation a second time there. This worker is ``python -m
+tifish.amr.table_worker DIR`` with the parent's module path: it reads pickled jobs
+``(id, function, arguments)`` from its stdin, runs them one after the other, writes each
+result to a file in DIR (in memory, /dev/shm, where there is one) and answers ``(id, ok,
+Stored(path) or exception)`` on its stdout. It stops when its stdin closes (the parent
+ended). NumPy only: no job calls Taichi.
+
+Why files: a regrid's tables at ℓ/128 are about 500 MB. Read from the pipe by a thread of the
+parent, they took minutes: that thread needs the interpreter lock for every chunk, and the
+stepping thread holds it through each Taichi launch. The parent now reads a file once, when
+the regrid takes its tables (`Stored.load`, a few tenths of a second).
+"""
+from __future__ import annotations
+
+import atexit
+import os
+import pickle
+import queue
+import shutil
+import subprocess
+import sys
+import tempfile
+import threading
+from concurrent.futures import Future
+
+
+class Stored:
+    """A job's result in a file of the worker's directory."""
+
+    def __init__(self, path: str):
+        self.path = path
+
+    def load(self):
+        """The result (the file is removed)."""
+        with open(self.path, "rb") as f:
+            value = pickle.load(f)
+        self.discard()
+        return value
+
+    def discard(self) -> None:
+        try:
+            os.unlink(self.path)
+        except FileNotFoundError:
+            pass
+
+
+def _scratch() -> str:
+    shm = "/dev/shm"
+    where = shm if os.path.isdir(shm) and os.access(shm, os.W_OK) else None
+    path = tempfile.mkdtemp(prefix="tifish-tables-", dir=where)
+    atexit.register(shutil.rmtree, path, True)
+    return path
+
+
+class TableWorker:
+    """The parent's end: `submit` returns a Future set when the worker's answer arrives."""
+
+    def __init__(self):
+        env = dict(os.environ)
+        env["PYTHONPATH"] = os.pathsep.join(p for p in sys.path if p)
+        self.dir = _scratch()
+        self.proc = subprocess.Popen([sys.executable, "-m", "tifish.amr.table_worker",
+                                      self.dir], stdin=subprocess.PIPE,
+                                     stdout=subprocess.PIPE, env=env)
+        self.futures: dict[int, Future] = {}
+        self.next_id = 0
+        self.lock = threading.Lock()
+        self.outbox: queue.Queue = queue.Queue()
+        # pickling and the pipe's writes off the caller's thread: a full pipe blocks
+        threading.Thread(target=self._send, daemon=True, name="tifish-table-send").start()
+        threading.Thread(target=self._receive, daemon=True, name="tifish-table-recv").start()
+
+    def submit(self, fn, *args) -> Future:
+        fut: Future = Future()
+        with self.lock:
+            job = self.next_id
+            self.next_id += 1
+            self.futures[job] = fut
+        self.outbox.put((job, fn, args))
+        return fut
+
+    def alive(self) -> bool:
+        return self.proc.poll() is None
+
+    def _send(self) -> None:
+        try:
+            while True:
+                item = self.outbox.get()
+                pickle.dump(item, self.proc.stdin, protocol=pickle.HIGHEST_PROTOCOL)
+                self.proc.stdin.flush()
+        except (OSError, ValueError, pickle.PicklingError) as e:
+            self._fail(e)
+
+    def _receive(self) -> None:
+        try:
+            while True:
+                job, ok, value = pickle.load(self.proc.stdout)
+                with self.lock:
+                    fut = self.futures.pop(job, None)
+                if fut is None or not fut.set_running_or_notify_cancel():
+                    if isinstance(value, Stored):
+                        value.discard()
+                    continue
+                if ok:
+                    fut.set_result(value)
+                else:
+                    fut.set_exception(value)
+        except Exception as e:      # EOF, a broken pipe, an answer that does not unpickle
+            self._fail(e)
+
+    def _fail(self, error: Exception) -> None:
+        # the worker is gone: every job still out fails, so no caller waits for ever
+        with self.lock:
+            futures, self.futures = self.futures, {}
+        for fut in futures.values():
+            if fut.set_running_or_notify_cancel():
+                fut.set_exception(RuntimeError(f"the table worker process stopped: {error}"))
+
+
+def _serve(where: str) -> None:
+    # the answers get the pipe on fd 1 to themselves: whatever an import prints (Taichi's
+    # banner) goes to /dev/null instead of into the stream
+    stdin = sys.stdin.buffer
+    stdout = os.fdopen(os.dup(1), "wb")
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, 1)
+    while True:
+        try:
+            job, fn, args = pickle.load(stdin)
+        except EOFError:
+            return
+        try:
+            path = os.path.join(where, f"{job}.pickle")
+            with open(path + ".part", "wb") as f:
+                pickle.dump(fn(*args), f, protocol=pickle.HIGHEST_PROTOCOL)
+            os.replace(path + ".part", path)
+            answer = (job, True, Stored(path))
+        except Exception as e:          # sent back to the caller, who raises it
+            answer = (job, False, e)
+        pickle.dump(answer, stdout, protocol=pickle.HIGHEST_PROTOCOL)
+        stdout.flush()
+
+
+if __name__ == "__main__":
+    # the module's own copy (not __main__'s), so that its answers unpickle in the parent
+    from tifish.amr.table_worker import _serve as serve
+    serve(sys.argv[1])
