@@ -80,36 +80,37 @@ def _child_jobs():
     return host_pool.run_all([lambda k=k: k for k in range(3)])
 
 
-_calls = []
-
-
 def _count_blocks(layout, k):
-    _calls.append(k)
-    return layout.n_blocks + k
+    import os
+    import time
+    return layout.n_blocks + k, os.getpid(), time.perf_counter_ns()
 
 
 def test_a_prepared_job_is_taken_by_the_same_job_on_equal_layouts():
-    """`prepare` runs a job once; a `submit` of it on another but equal layout takes the
-    prepared result; a different argument is a different job; `forget_prepared` drops."""
+    """`prepare` runs a job once, in the worker process; a `submit` of it on another but
+    equal layout takes the prepared result; a different argument is a different job, run
+    here; `forget_prepared` drops what was not taken."""
+    import os
+
     from tifish.amr.layout import LevelLayout
 
     def layout(blocks):
         return LevelLayout(0.1, (16, 16, 16), 8, 2, np.asarray(blocks), (True,) * 3)
 
-    _calls.clear()
     host_pool.prepare(_count_blocks, layout([[0, 0, 0], [1, 0, 0]]), 10)
     host_pool.prepare(_count_blocks, layout([[0, 0, 0], [1, 0, 0]]), 10)   # not twice
     assert host_pool.prepared() == 1
     # blocks given in another order: the same layout (sorted by key)
-    job = host_pool.submit(_count_blocks, layout([[1, 0, 0], [0, 0, 0]]), 10)
-    assert job.result() == 12 and _calls == [10] and host_pool.prepared() == 0
+    value, pid, _ = host_pool.submit(_count_blocks, layout([[1, 0, 0], [0, 0, 0]]), 10).result()
+    assert value == 12 and pid != os.getpid() and host_pool.prepared() == 0
     host_pool.prepare(_count_blocks, layout([[0, 0, 0]]), 20)
-    assert host_pool.submit(_count_blocks, layout([[0, 0, 0]]), 21).result() == 22
-    assert host_pool.submit(_count_blocks, layout([[0, 1, 0]]), 20).result() == 21
+    value, pid, _ = host_pool.submit(_count_blocks, layout([[0, 0, 0]]), 21).result()
+    assert value == 22 and pid == os.getpid()
+    value, pid, _ = host_pool.submit(_count_blocks, layout([[0, 1, 0]]), 20).result()
+    assert value == 21 and pid == os.getpid()
     assert host_pool.prepared() == 1
     host_pool.forget_prepared()
     assert host_pool.prepared() == 0
-    assert sorted(_calls) == [10, 20, 20, 21]
 
 
 def test_a_regrid_onto_prepared_tables_is_the_unprepared_one():

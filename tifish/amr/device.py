@@ -6,7 +6,7 @@ import ctypes
 import numpy as np
 import taichi as ti
 
-from tifish.amr.ghosts import GhostTable, row_entries
+from tifish.amr.ghosts import GhostTable, PackedGhosts, pack
 from tifish.amr.replay import direct as _direct
 from tifish.amr.layout import LevelLayout
 from tifish.amr.transfer import RefluxTable
@@ -93,6 +93,8 @@ def _filled_from(a: np.ndarray, dtype):
 
 def index_array(a: np.ndarray):
     """An int32 ndarray holding ``a`` (flat indices fit: a level has < 2³¹ values)."""
+    if isinstance(a, np.ndarray) and a.dtype == np.int32:     # checked when packed
+        return _filled_from(np.ascontiguousarray(a), ti.i32)
     a = np.ascontiguousarray(np.asarray(a, dtype=np.int64))
     if a.size and a.max() >= 2 ** 31:
         raise OverflowError("flat index beyond int32")
@@ -112,30 +114,23 @@ def zeros(size: int, dtype):
 
 
 class DeviceGhosts:
-    """A `GhostTable` on the device; ``empty`` when it has no rows. Single-entry rows of the
-    level itself go to a copy table unless ``split`` is False (then ``rows`` ... hold every
-    row, for kernels that walk the CSR themselves)."""
+    """A `GhostTable` (or its `PackedGhosts`) on the device; ``empty`` when it has no rows.
+    Single-entry rows of the level itself go to a copy table (a plain copy kernel, no CSR
+    loop) unless ``split`` is False (then ``rows`` ... hold every row, for kernels that walk
+    the CSR themselves)."""
 
-    def __init__(self, t: GhostTable, dtype, split: bool = True):
-        count = np.diff(t.ptr)
-        first = t.ptr[:-1]
-        one = (count == 1) & split
-        if len(t.rows):
-            one &= t.from_parent[np.minimum(first, len(t.src) - 1)] == 0
-        # single-entry rows of the level itself: a plain copy kernel, no CSR loop
-        self.n_copy = int(one.sum())
-        self.copy_rows = index_array(t.rows[one])
-        self.copy_src = index_array(t.src[first[one]])
-        self.copy_weight = real_array(t.weight[first[one]], dtype)
-        keep = np.nonzero(~one)[0]
-        ent = row_entries(t.ptr, keep)
-        self.n_rows = len(keep)
-        self.empty = t.n_rows == 0
-        self.rows = index_array(t.rows[keep])
-        self.ptr = index_array(np.concatenate([[0], np.cumsum(count[keep])]))
-        # the parent's entries coded -1 - index (`kernels.amr.ghost_fill`)
-        self.src = index_array(np.where(t.from_parent[ent] != 0, -1 - t.src[ent], t.src[ent]))
-        self.weight = real_array(t.weight[ent], dtype)
+    def __init__(self, t: GhostTable | PackedGhosts, dtype, split: bool = True):
+        p = t if isinstance(t, PackedGhosts) else pack(t, split)
+        self.n_copy = len(p.copy_rows)
+        self.copy_rows = index_array(p.copy_rows)
+        self.copy_src = index_array(p.copy_src)
+        self.copy_weight = real_array(p.copy_weight, dtype)
+        self.n_rows = len(p.rows)
+        self.empty = p.empty
+        self.rows = index_array(p.rows)
+        self.ptr = index_array(p.ptr)
+        self.src = index_array(p.src)
+        self.weight = real_array(p.weight, dtype)
 
     def fill(self, x, parent, parent_scale: float, launch=None) -> None:
         """Fill the ghosts of level array ``x`` (``parent``: its coarser level's array; its

@@ -35,6 +35,7 @@ from tifish.amr import device, host_pool
 from tifish.amr.face_ghosts import (build_face_ghost_table, face_dims, face_flat, face_size,
                                     face_strides, face_restriction_table, own_face_rows,
                                     parent_reads)
+from tifish.amr.ghosts import pack
 from tifish.amr.hierarchy import Hierarchy
 from tifish.amr.momentum_flux import momentum_flux_rows
 from tifish.amr.poisson import CompositePoisson
@@ -68,7 +69,8 @@ class LevelFlow:
 
 
 def _face_tables(hierarchy: Hierarchy, c: int, sides) -> list:
-    """Per level (coarsest first): (the ghost table of velocity component c, its face
+    """Per level (coarsest first): (the ghost table of velocity component c and its rows
+    that write own faces (`own_face_rows`), both packed for the device, the face
     restriction onto the parent or None): host work, finest first, since a level fills
     the ghosts its finer level's coarse-fine rows read."""
     r = hierarchy.refine_ratio
@@ -79,7 +81,8 @@ def _face_tables(hierarchy: Hierarchy, c: int, sides) -> list:
         parent = hierarchy.levels[l - 1] if l else None
         table = build_face_ghost_table(lay, parent, r, c, sides, also=reads)
         reads = parent_reads(table)
-        out.append((table, face_restriction_table(lay, parent, r, c) if l else None))
+        out.append((pack(table), pack(own_face_rows(table, lay, c)),
+                    face_restriction_table(lay, parent, r, c) if l else None))
     return out[::-1]
 
 
@@ -130,9 +133,9 @@ class AMRFlow:
                                         reuse=reuse.poisson if reuse is not None else None)
         self.levels = [LevelFlow(lay, dtype) for lay in hierarchy.levels]
         for c, job in enumerate(faces):
-            for lf, (table, restrict) in zip(self.levels, job.result()):
+            for lf, (table, own, restrict) in zip(self.levels, job.result()):
                 lf.ghosts[c] = device.DeviceGhosts(table, dtype)
-                lf.own[c] = device.DeviceGhosts(own_face_rows(table, lf.layout, c), dtype)
+                lf.own[c] = device.DeviceGhosts(own, dtype)
                 if restrict is not None:
                     lf.restrict[c] = tuple(device.index_array(a) for a in restrict)
         # the refluxing rows belong to the hierarchy: built with it, not in the first step

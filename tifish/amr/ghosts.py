@@ -258,3 +258,57 @@ def rows_subset(table: GhostTable, keep: np.ndarray) -> GhostTable:
     ent = row_entries(table.ptr, idx)
     return GhostTable(table.rows[idx], np.concatenate([[0], np.cumsum(count)]),
                       table.src[ent], table.from_parent[ent], table.weight[ent])
+
+
+@dataclass
+class PackedGhosts:
+    """A `GhostTable` in the form the device holds it (host arrays, int32 indices): the
+    single-entry rows of the level itself as a copy table (``copy_rows``, ``copy_src``,
+    ``copy_weight``) unless packed with ``split`` False, the rest as CSR (``rows``, ``ptr``,
+    ``src``, ``weight``) with the parent's entries coded -1 - index
+    (`kernels.amr.ghost_fill`). Built on the host's workers, so that a regrid's thread only
+    uploads (`tifish.amr.device.DeviceGhosts`)."""
+
+    copy_rows: np.ndarray
+    copy_src: np.ndarray
+    copy_weight: np.ndarray
+    rows: np.ndarray
+    ptr: np.ndarray
+    src: np.ndarray
+    weight: np.ndarray
+    empty: bool
+
+
+def _int32(a: np.ndarray) -> np.ndarray:
+    a = np.asarray(a)
+    if a.size and (a.max() >= 2 ** 31 or a.min() < -2 ** 31):
+        raise OverflowError("flat index beyond int32")
+    return np.ascontiguousarray(a, dtype=np.int32)
+
+
+def pack(t: GhostTable, split: bool = True) -> PackedGhosts:
+    """``t`` in the device's form (`PackedGhosts`)."""
+    count = np.diff(t.ptr)
+    first = t.ptr[:-1]
+    one = (count == 1) & split
+    if len(t.rows):
+        one &= t.from_parent[np.minimum(first, len(t.src) - 1)] == 0
+    keep = np.nonzero(~one)[0]
+    ent = row_entries(t.ptr, keep)
+    return PackedGhosts(_int32(t.rows[one]), _int32(t.src[first[one]]),
+                        np.ascontiguousarray(t.weight[first[one]]), _int32(t.rows[keep]),
+                        _int32(np.concatenate([[0], np.cumsum(count[keep])])),
+                        _int32(np.where(t.from_parent[ent] != 0, -1 - t.src[ent], t.src[ent])),
+                        np.ascontiguousarray(t.weight[ent]), t.n_rows == 0)
+
+
+def merge_packed(a: PackedGhosts, b: PackedGhosts) -> PackedGhosts:
+    """`pack` of the concatenation of the two tables (`concat_tables`), from their packs."""
+    return PackedGhosts(np.concatenate([a.copy_rows, b.copy_rows]),
+                        np.concatenate([a.copy_src, b.copy_src]),
+                        np.concatenate([a.copy_weight, b.copy_weight]),
+                        np.concatenate([a.rows, b.rows]),
+                        _int32(np.concatenate([a.ptr, b.ptr[1:].astype(np.int64)
+                                               + int(a.ptr[-1])])),
+                        np.concatenate([a.src, b.src]), np.concatenate([a.weight, b.weight]),
+                        a.empty and b.empty)

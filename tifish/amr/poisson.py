@@ -30,7 +30,7 @@ import taichi as ti
 
 from tifish.amr import device, host_pool
 from tifish.amr.bottom import DirectBottom
-from tifish.amr.ghosts import build_ghost_table, concat_tables, split_by_colour
+from tifish.amr.ghosts import build_ghost_table, merge_packed
 from tifish.amr.poisson_tables import composite_tables, fresh_levels, level_jobs
 from tifish.amr.hierarchy import Hierarchy
 from tifish.amr.mg_level import MGLevel as _MGLevel, coarse_chain
@@ -107,10 +107,10 @@ class CompositePoisson:
 
     # --- construction ------------------------------------------------------------------
     def _device_tables(self, m: _MGLevel, t: dict) -> None:
-        m.ghosts_face = device.DeviceGhosts(t["face"], self.dtype)
-        m.ghosts_colour = [device.DeviceGhosts(c, self.dtype)
-                           for c in split_by_colour(t["face"], m.layout)]
-        m.ghosts_all = device.DeviceGhosts(concat_tables(t["face"], t["rest"]), self.dtype)
+        m.ghosts_face = device.DeviceGhosts(t["face"]["face"], self.dtype)
+        m.ghosts_colour = [device.DeviceGhosts(c, self.dtype) for c in t["face"]["colours"]]
+        m.ghosts_all = device.DeviceGhosts(merge_packed(t["face"]["face"], t["rest"]),
+                                           self.dtype)
         if m.coarse is None:
             return
         pflat, cflat = t["restrict"]

@@ -6,7 +6,7 @@ from functools import partial
 
 import numpy as np
 
-from tifish.amr.ghosts import build_ghost_table
+from tifish.amr.ghosts import build_ghost_table, pack, split_by_colour
 from tifish.amr.hierarchy import Hierarchy
 from tifish.amr.layout import LevelLayout
 from tifish.amr.transfer import prolongation_table, reflux_table, restriction_table
@@ -20,9 +20,9 @@ def level_jobs(layout: LevelLayout, parent: LevelLayout | None,
     coarse: the next multigrid level's (None at the bottom), refluxed onto when it is the
     parent."""
     rg = round(parent.h / layout.h) if parent is not None else 1
-    jobs = {"face": partial(build_ghost_table, layout, parent, rg, "face"),
+    jobs = {"face": partial(face_ghosts, layout, parent, rg),
             # every other ghost; "all" = face + rest (the face rows are built once)
-            "rest": partial(build_ghost_table, layout, parent, rg, "rest")}
+            "rest": partial(rest_ghosts, layout, parent, rg)}
     if coarse is not None:
         rc = round(coarse.h / layout.h)
         jobs["restrict"] = partial(restriction_table, layout, coarse, rc)
@@ -30,6 +30,18 @@ def level_jobs(layout: LevelLayout, parent: LevelLayout | None,
         if coarse is parent:
             jobs["reflux"] = partial(reflux_table, layout, parent, rg)
     return jobs
+
+
+def face_ghosts(layout: LevelLayout, parent: LevelLayout | None, ratio: int) -> dict:
+    """The face ghosts' rows packed for the device: all ("face") and by colour ("colours":
+    even, odd; `split_by_colour`)."""
+    face = build_ghost_table(layout, parent, ratio, "face")
+    return {"face": pack(face), "colours": [pack(c) for c in split_by_colour(face, layout)]}
+
+
+def rest_ghosts(layout: LevelLayout, parent: LevelLayout | None, ratio: int):
+    """Every other ghost's rows packed for the device (`PackedGhosts`)."""
+    return pack(build_ghost_table(layout, parent, ratio, "rest"))
 
 
 def fresh_levels(hier: Hierarchy, reuse: bool) -> list[tuple[LevelLayout, int, str]]:

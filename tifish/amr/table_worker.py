@@ -42,8 +42,36 @@ class Stored:
         return value
 
     def discard(self) -> None:
+        """Remove the file, on a thread of its own: freeing a regrid's 500 MB of files in
+        memory took 0.6 s of the regrid's thread here."""
+        _removals().put(self.path)
+
+
+_removal_queue: queue.Queue | None = None
+
+
+def _removals() -> queue.Queue:
+    global _removal_queue
+    if _removal_queue is None:
+        _removal_queue = queue.Queue()
+        threading.Thread(target=_remove, args=(_removal_queue,), daemon=True,
+                         name="tifish-table-rm").start()
+    return _removal_queue
+
+
+def _forget_removals() -> None:
+    global _removal_queue
+    _removal_queue = None       # a forked child starts its own thread
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_forget_removals)
+
+
+def _remove(paths: queue.Queue) -> None:
+    while True:
         try:
-            os.unlink(self.path)
+            os.unlink(paths.get())
         except FileNotFoundError:
             pass
 
@@ -67,6 +95,7 @@ class TableWorker:
                                       self.dir], stdin=subprocess.PIPE,
                                      stdout=subprocess.PIPE, env=env)
         self.futures: dict[int, Future] = {}
+        self.failed: str | None = None
         self.next_id = 0
         self.lock = threading.Lock()
         self.outbox: queue.Queue = queue.Queue()
@@ -77,6 +106,9 @@ class TableWorker:
     def submit(self, fn, *args) -> Future:
         fut: Future = Future()
         with self.lock:
+            if self.failed is not None:
+                fut.set_exception(RuntimeError(self.failed))
+                return fut
             job = self.next_id
             self.next_id += 1
             self.futures[job] = fut
@@ -84,7 +116,7 @@ class TableWorker:
         return fut
 
     def alive(self) -> bool:
-        return self.proc.poll() is None
+        return self.failed is None and self.proc.poll() is None
 
     def _send(self) -> None:
         try:
@@ -115,10 +147,11 @@ class TableWorker:
     def _fail(self, error: Exception) -> None:
         # the worker is gone: every job still out fails, so no caller waits for ever
         with self.lock:
+            self.failed = f"the table worker process stopped: {error!r}"
             futures, self.futures = self.futures, {}
         for fut in futures.values():
             if fut.set_running_or_notify_cancel():
-                fut.set_exception(RuntimeError(f"the table worker process stopped: {error}"))
+                fut.set_exception(RuntimeError(self.failed))
 
 
 def _serve(where: str) -> None:

@@ -1,0 +1,74 @@
+"""The worker process of tables started ahead (tifish.amr.table_worker): answers, errors, a
+job that prints, and a worker that stops."""
+import os
+import time
+
+import numpy as np
+import pytest
+
+from tifish.amr.table_worker import Stored, TableWorker
+
+
+def _noisy(n):
+    print("a job that prints must not break the answers' stream")
+    os.write(1, b"nor one that writes to fd 1\n")
+    return np.arange(n) * 2
+
+
+def _fails():
+    raise ValueError("nesting violated in the job")
+
+
+@pytest.fixture(scope="module")
+def worker():
+    w = TableWorker()
+    yield w
+    w.proc.stdin.close()
+    w.proc.wait(timeout=30)
+
+
+def test_answers_come_back_as_files_read_once(worker):
+    jobs = [worker.submit(_noisy, n) for n in (3, 5)]
+    values = [j.result(timeout=60) for j in jobs]
+    assert all(isinstance(v, Stored) for v in values)
+    path = values[0].path
+    assert os.path.exists(path)
+    assert np.array_equal(values[0].load(), [0, 2, 4])
+    for _ in range(200):            # removed by a thread of its own
+        if not os.path.exists(path):
+            break
+        time.sleep(0.01)
+    assert not os.path.exists(path)
+    assert np.array_equal(values[1].load(), np.arange(5) * 2)
+
+
+def test_a_failing_job_raises_its_error_in_the_caller(worker):
+    with pytest.raises(ValueError, match="nesting violated"):
+        worker.submit(_fails).result(timeout=60)
+    assert worker.alive()
+
+
+def test_jobs_out_when_the_worker_stops_fail_instead_of_waiting():
+    w = TableWorker()
+    w.proc.kill()
+    w.proc.wait(timeout=30)
+    job = w.submit(_noisy, 3)
+    with pytest.raises(RuntimeError, match="table worker process stopped"):
+        job.result(timeout=60)
+    assert not w.alive()
+    with pytest.raises(RuntimeError, match="table worker process stopped"):
+        w.submit(_noisy, 4).result(timeout=60)
+
+
+def test_host_pool_prepares_on_threads_when_the_worker_is_gone(monkeypatch):
+    from tifish.amr import host_pool
+
+    dead = TableWorker()
+    dead.proc.kill()
+    dead.proc.wait(timeout=30)
+    monkeypatch.setattr(host_pool, "_process", dead)
+    monkeypatch.setattr(host_pool, "_no_process", False)
+    host_pool.prepare(_noisy, 6)
+    assert host_pool._no_process
+    assert np.array_equal(host_pool.submit(_noisy, 6).result(), np.arange(6) * 2)
+    assert host_pool.prepared() == 0
