@@ -80,6 +80,37 @@ def test_a_resume_across_regrids_finishes_bit_for_bit(monkeypatch):
         np.testing.assert_array_equal(a[key], b[key], err_msg=key)
 
 
+def test_a_checkpoint_keeps_the_hierarchy_planned_ahead(monkeypatch):
+    """A capture while a hierarchy is planned ahead (its tables started on the worker)
+    stores its blocks and the body's box there; the resumed run has the same plan ahead
+    and finishes bit for bit as the uninterrupted one."""
+    from tifish.amr import adapt
+    from tifish.run import adaptive_loop
+    from tifish.run.adaptive_loop import AdaptiveFlowRun
+
+    monkeypatch.setattr(adaptive_loop, "MAX_INTERVAL", 3)
+    monkeypatch.setattr(adapt, "LOOKAHEAD", 1)
+    kin = _kin()
+    cfg = _cfg(duration=0.001, vorticity_thresholds=(50.0,))
+    original = AdaptiveFlowRun(kin, cfg)
+    original.advance_to_next_output()
+    a, flow = original.adapt, original.solver
+    # as a plan that expects a rebuild at the next one does (`Adaptive.prepare_ahead`)
+    hier, pts, _ = a.plan(flow, original.time_step(), 2)
+    a.resume_ahead(flow, hier, a.patch_lo(flow, pts, original.patch.grid.shape),
+                   original.patch)
+    arrays, meta = original.capture()
+    assert "amr:ahead:1" in arrays and "amr:ahead_lo" in arrays
+    resumed = AdaptiveFlowRun(kin, cfg)
+    resumed.restore(arrays, meta)
+    assert resumed.adapt.ahead.signature() == a.ahead.signature()
+    assert np.array_equal(resumed.adapt.ahead_lo, a.ahead_lo)
+    ra, rb = _finish(original), _finish(resumed)
+    assert sorted(ra) == sorted(rb)
+    for key in ra:
+        np.testing.assert_array_equal(ra[key], rb[key], err_msg=key)
+
+
 def test_simulate_reports_the_regrid_time(tmp_path):
     """An adaptive `simulate` returns and stores the wall seconds spent tagging, planning and
     rebuilding (part of the loop's) and the number of rebuilds."""

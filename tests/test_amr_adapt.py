@@ -109,6 +109,9 @@ def test_a_moving_cloud_stays_on_the_finest_level_through_regrids():
         f.step_count += 1
     assert rebuilt >= 2
     assert holds(f.hier.finest, f.hier.finest)
+    # rebuilds onto hierarchies planned ahead (their tables built meanwhile) happened, and
+    # the points stayed on the finest level through them (above)
+    assert sum(h["ahead"] for h in a.history) >= 1, a.history
 
 
 def test_the_body_is_never_asked_for_after_the_motions_end():

@@ -86,6 +86,8 @@ class Adaptive:
         self.history: list[dict] = []
         #: the hierarchy planned ahead, its tables started (`prepare`); None: none
         self.ahead = None
+        #: where the body's box goes on `ahead` (its look-ups started too); None: none
+        self.ahead_lo = None
 
     def swept_points(self, t0: float, t1: float, h: float) -> np.ndarray:
         """The body's points at times from t0 to t1, at most `SAMPLE_TRAVEL` finest cells of
@@ -143,6 +145,7 @@ class Adaptive:
             ahead, self.ahead = self.ahead, None
             if used_ahead:
                 hier = ahead
+                near = pts
                 pts = self.swept_points(flow.time, flow.time + LOOKAHEAD * (n + 1) * dt,
                                         flow.hier.finest.h)
             else:
@@ -155,11 +158,17 @@ class Adaptive:
             new.forcings = flow.forcings
             self.timings["rebuild"] += time.perf_counter() - t1
         else:
-            self.prepare_ahead(flow, dt, survey)
+            self.prepare_ahead(flow, dt, survey, patch)
             self.timings["plan"] += time.perf_counter() - t0
         t2 = time.perf_counter()
         if patch is not None and (changed or not patch.holds(pts, self.margin)):
-            patch.bind(new, self.patch_lo(new, pts, patch.grid.shape))
+            lo = self.patch_lo(new, pts, patch.grid.shape)
+            if used_ahead and self.ahead_lo is not None and patch.holds(near, self.margin,
+                                                                        self.ahead_lo):
+                lo = self.ahead_lo          # where its look-ups were prepared
+            patch.bind(new, lo)
+        if changed:
+            self.ahead_lo = None
         self.timings["patch"] += time.perf_counter() - t2
         self.next_step = flow.step_count + n
         self.regrids += int(changed)
@@ -170,10 +179,11 @@ class Adaptive:
                              "interval": n, "cells": new.hier.active_cells_per_level()})
         return new
 
-    def prepare_ahead(self, flow, dt: float, survey: tuple) -> None:
+    def prepare_ahead(self, flow, dt: float, survey: tuple, patch=None) -> None:
         """When the next plan may rebuild (the flow's hierarchy does not hold what two
-        intervals need), plan the rebuild now and start its tables, unless the hierarchy
-        planned ahead already holds those two intervals (module docstring)."""
+        intervals need), plan the rebuild now and start its tables (and the look-ups of
+        ``patch``, the body's box, where it would go), unless the hierarchy planned ahead
+        already holds those two intervals (module docstring)."""
         from tifish.amr import host_pool
 
         soon, _, _ = self.plan(flow, dt, 2, survey)
@@ -181,14 +191,23 @@ class Adaptive:
                                           and holds_all(self.ahead, soon)):
             return
         host_pool.forget_prepared()
-        self.resume_ahead(flow, self.plan(flow, dt, LOOKAHEAD, survey)[0])
+        hier, pts, _ = self.plan(flow, dt, LOOKAHEAD, survey)
+        lo = self.patch_lo(flow, pts, patch.grid.shape) if patch is not None else None
+        self.resume_ahead(flow, hier, lo, patch)
 
-    def resume_ahead(self, flow, hierarchy) -> None:
-        """Take ``hierarchy`` as `ahead` of ``flow`` and start its tables (a checkpoint's)."""
+    def resume_ahead(self, flow, hierarchy, lo=None, patch=None) -> None:
+        """Take ``hierarchy`` as `ahead` of ``flow`` and start its tables, and with ``lo``
+        the look-ups of ``patch`` there (also a checkpoint's)."""
+        from tifish.amr import host_pool
+        from tifish.amr.patch import slot_jobs
         from tifish.amr.regrid import prepare
 
         self.ahead = hierarchy
+        self.ahead_lo = None if lo is None else np.asarray(lo, dtype=np.int64)
         prepare(flow, hierarchy)
+        if lo is not None and patch is not None:
+            for fn, args in slot_jobs(hierarchy.finest, lo, patch.grid):
+                host_pool.prepare(fn, *args)
 
 
 #: Intervals a rebuilt hierarchy plans for.

@@ -27,6 +27,31 @@ from tifish.kernels import amr_patch as KP
 from tifish.kernels import ib as kib
 
 
+def box_face_slots(lay, lo: tuple, face_shape: tuple, c: int) -> np.ndarray:
+    """Flat slots on level ``lay`` of the faces of component c of a box from cell ``lo``
+    (its face array's shape ``face_shape``); -1: absent."""
+    I = np.stack(np.meshgrid(*[np.arange(n) for n in face_shape], indexing="ij"), -1)
+    return canonical_face(lay, (I + np.asarray(lo)).reshape(-1, 3), c).reshape(face_shape)
+
+
+def box_cell_slots(lay, lo: tuple, shape: tuple) -> np.ndarray:
+    """Flat slots on level ``lay`` of the cells of a box from cell ``lo``; -1: absent."""
+    I = np.stack(np.meshgrid(*[np.arange(n) for n in shape], indexing="ij"), -1)
+    G = (I + np.asarray(lo)).reshape(-1, 3)
+    inside = np.all((G >= 0) & (G < np.asarray(lay.cells)), axis=1)
+    cells = np.full(len(G), -1, dtype=np.int64)
+    cells[inside] = lay.locate(lay.wrap(G[inside]))
+    return cells.reshape(shape)
+
+
+def slot_jobs(lay, lo, grid) -> list:
+    """The host jobs (function, arguments) of a box's look-ups on ``lay`` at ``lo``: the
+    three face components, then the cells."""
+    lo = tuple(int(v) for v in lo)
+    return ([(box_face_slots, (lay, lo, tuple(grid.face_shape(c)), c)) for c in range(3)]
+            + [(box_cell_slots, (lay, lo, tuple(grid.shape)))])
+
+
 class SupportError(RuntimeError):
     """A Lagrangian point's or skin sample's support leaves the finest level."""
 
@@ -58,9 +83,10 @@ class FinestPatch:
         self.lo = np.asarray(lo, dtype=np.int64)
         self.hi = self.lo + np.asarray(self.grid.shape)
         self.grid.origin = flow.hier.origin + self.lo * lay.h
-        # the look-ups of the three components and the cells on worker threads
-        *flats, cells = host_pool.run_all([lambda c=c: self._face_slots(lay, c)
-                                           for c in range(3)] + [lambda: self._cell_slots(lay)])
+        # the look-ups of the three components and the cells on worker threads (or taken
+        # from the worker process, when prepared ahead: `slot_jobs`)
+        *flats, cells = [j.result() for j in [host_pool.submit(fn, *args) for fn, args in
+                                              slot_jobs(lay, self.lo, self.grid)]]
         self.faces = []
         for c, flat in enumerate(flats):
             self.faces.append(device.index_array(flat))
@@ -68,25 +94,12 @@ class FinestPatch:
                 np.float32 if self.grid.dtype == ti.f32 else np.float64))
         self.cells = device.index_array(cells)
 
-    def _face_slots(self, lay, c: int) -> np.ndarray:
-        """Flat slots on the finest level of the box's faces of component c (-1: absent)."""
-        fs = self.grid.face_shape(c)
-        I = np.stack(np.meshgrid(*[np.arange(n) for n in fs], indexing="ij"), -1)
-        return canonical_face(lay, (I + self.lo).reshape(-1, 3), c).reshape(fs)
-
-    def _cell_slots(self, lay) -> np.ndarray:
-        """Flat slots on the finest level of the box's cells (-1: absent)."""
-        shape = self.grid.shape
-        I = np.stack(np.meshgrid(*[np.arange(n) for n in shape], indexing="ij"), -1)
-        G = (I + self.lo).reshape(-1, 3)
-        inside = np.all((G >= 0) & (G < np.asarray(lay.cells)), axis=1)
-        cells = np.full(len(G), -1, dtype=np.int64)
-        cells[inside] = lay.locate(lay.wrap(G[inside]))
-        return cells.reshape(shape)
-
-    def holds(self, points: np.ndarray, margin: int) -> bool:
-        """Whether every point (P, 3) m lies at least ``margin`` cells inside the box."""
-        s = (np.asarray(points).reshape(-1, 3) - self.grid.origin) / self.grid.h
+    def holds(self, points: np.ndarray, margin: int, lo=None) -> bool:
+        """Whether every point (P, 3) m lies at least ``margin`` cells inside the box (or
+        inside the box moved to finest cell ``lo``)."""
+        origin = (self.grid.origin if lo is None
+                  else self.flow.hier.origin + np.asarray(lo) * self.grid.h)
+        s = (np.asarray(points).reshape(-1, 3) - origin) / self.grid.h
         return bool(np.all((s >= margin) & (s <= np.asarray(self.grid.shape) - margin)))
 
     # --- copies ------------------------------------------------------------------------

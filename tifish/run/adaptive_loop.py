@@ -116,6 +116,8 @@ class AdaptiveFlowRun(RefinedFlowRun):
         if self.adapt.ahead is not None:
             for l, lay in enumerate(self.adapt.ahead.levels[1:], 1):
                 out[f"amr:ahead:{l}"] = lay.blocks
+            if self.adapt.ahead_lo is not None:
+                out["amr:ahead_lo"] = np.asarray(self.adapt.ahead_lo)
         out["amr:cells"] = np.asarray(self._cells, dtype=np.int64).reshape(-1, self.cfg.levels)
         return out
 
@@ -148,10 +150,11 @@ class AdaptiveFlowRun(RefinedFlowRun):
         self.adapt.next_step = int(arrays["amr:next_step"])
         self._adapted = True
         self.adapt.regrids = int(arrays["amr:regrids"])
-        self.adapt.ahead = None
+        self.adapt.ahead = self.adapt.ahead_lo = None
         if "amr:ahead:1" in arrays:     # a hierarchy planned ahead, its tables started again
             self.adapt.resume_ahead(flow, hierarchy([arrays[f"amr:ahead:{l}"]
-                                                     for l in levels[1:]]))
+                                                     for l in levels[1:]]),
+                                    arrays.get("amr:ahead_lo"), self.patch)
         self._cells = [list(map(int, c)) for c in arrays["amr:cells"]]
 
     def _fluid_datasets(self, n: int) -> dict[str, np.ndarray]:
