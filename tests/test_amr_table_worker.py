@@ -72,3 +72,19 @@ def test_host_pool_prepares_on_threads_when_the_worker_is_gone(monkeypatch):
     assert host_pool._no_process
     assert np.array_equal(host_pool.submit(_noisy, 6).result(), np.arange(6) * 2)
     assert host_pool.prepared() == 0
+
+
+def test_a_prepared_job_that_failed_runs_again_in_the_caller(monkeypatch):
+    """A worker that stopped or a table file that could not be written: the regrid
+    builds the job itself instead of failing."""
+    from concurrent.futures import Future
+
+    from tifish.amr import host_pool
+
+    broken = Future()
+    broken.set_exception(RuntimeError("the table worker process stopped"))
+    monkeypatch.setitem(host_pool._prepared, host_pool.job_key(_noisy, (7,)), broken)
+    assert np.array_equal(host_pool.submit(_noisy, 7).result(), np.arange(7) * 2)
+    with pytest.raises(ValueError, match="nesting violated"):      # its own error stays
+        monkeypatch.setitem(host_pool._prepared, host_pool.job_key(_fails, ()), broken)
+        host_pool.submit(_fails).result()

@@ -59,16 +59,18 @@ def submit(fn, *args) -> Future:
     if _prepared:
         job = _prepared.pop(job_key(fn, args), None)
         if job is not None:
-            return _Taken(job)
+            return _Taken(job, fn, args)
     return _start(fn, *args)
 
 
 class _Taken:
     """A prepared job handed to `submit`'s caller: its result read from the worker's file
-    (`tifish.amr.table_worker.Stored`) when asked for."""
+    (`tifish.amr.table_worker.Stored`) when asked for. If the prepared job failed (the
+    worker stopped, its file could not be written or read), the job runs again here: a
+    job's own error (a nesting violation) then comes from that run."""
 
-    def __init__(self, job: Future):
-        self.job = job
+    def __init__(self, job: Future, fn, args: tuple):
+        self.job, self.fn, self.args = job, fn, args
 
     def done(self) -> bool:
         return self.job.done()
@@ -76,8 +78,11 @@ class _Taken:
     def result(self):
         from tifish.amr.table_worker import Stored
 
-        value = self.job.result()
-        return value.load() if isinstance(value, Stored) else value
+        try:
+            value = self.job.result()
+            return value.load() if isinstance(value, Stored) else value
+        except Exception:
+            return self.fn(*self.args)
 
 
 #: jobs started ahead by `prepare`, by `job_key`

@@ -76,9 +76,20 @@ def _remove(paths: queue.Queue) -> None:
             pass
 
 
+#: free space a memory file system needs to take the tables (a container's /dev/shm is
+#: often 64 MB; a regrid's tables at ℓ/128 are about 500 MB)
+SHM_FREE = 4 << 30
+
+
 def _scratch() -> str:
     shm = "/dev/shm"
-    where = shm if os.path.isdir(shm) and os.access(shm, os.W_OK) else None
+    where = None
+    try:
+        st = os.statvfs(shm)
+        if os.access(shm, os.W_OK) and st.f_bavail * st.f_frsize >= SHM_FREE:
+            where = shm
+    except OSError:
+        pass
     path = tempfile.mkdtemp(prefix="tifish-tables-", dir=where)
     atexit.register(shutil.rmtree, path, True)
     return path

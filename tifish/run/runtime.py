@@ -175,6 +175,9 @@ def compile_mode() -> str:
 
 def _start(ti, backend: str, prec: str, n_threads: int) -> str:
     """ti.init on one backend, its output to the debug log; returns the arch Taichi runs on."""
+    from tifish.kernels import pos_info
+
+    pos_info.install()
     with _into_debug_log(f"ti.init(arch={backend}, {prec})"):
         ti.init(arch=getattr(ti, backend), default_fp=getattr(ti, prec), default_ip=ti.i32,
                 offline_cache=True, log_level=ti.WARN, cpu_max_num_threads=n_threads,
