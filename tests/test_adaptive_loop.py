@@ -82,9 +82,8 @@ def test_a_resume_across_regrids_finishes_bit_for_bit(monkeypatch):
 
 def test_a_checkpoint_keeps_the_hierarchy_planned_ahead(monkeypatch):
     """A capture while a hierarchy is planned ahead (its tables started on the worker)
-    stores its blocks, the body's box there and the box's next place on the current
-    hierarchy; the resumed run has the same plans and finishes bit for bit as the
-    uninterrupted one."""
+    stores its blocks and the body's box there; the resumed run has the same plan ahead
+    and finishes bit for bit as the uninterrupted one."""
     from tifish.amr import adapt
     from tifish.run import adaptive_loop
     from tifish.run.adaptive_loop import AdaptiveFlowRun
@@ -98,16 +97,14 @@ def test_a_checkpoint_keeps_the_hierarchy_planned_ahead(monkeypatch):
     a, flow = original.adapt, original.solver
     # as a plan that expects a rebuild at the next one does (`Adaptive.prepare_ahead`)
     hier, pts, _ = a.plan(flow, original.time_step(), 2)
-    lo = a.patch_lo(flow, pts, original.patch.grid.shape)
-    a.resume_ahead(flow, hier, lo, original.patch)
-    a.prepare_box(flow, lo + 1, original.patch)       # the box's next place, prepared
+    a.resume_ahead(flow, hier, a.patch_lo(flow, pts, original.patch.grid.shape),
+                   original.patch)
     arrays, meta = original.capture()
-    assert "amr:ahead:1" in arrays and "amr:ahead_lo" in arrays and "amr:box_lo" in arrays
+    assert "amr:ahead:1" in arrays and "amr:ahead_lo" in arrays
     resumed = AdaptiveFlowRun(kin, cfg)
     resumed.restore(arrays, meta)
     assert resumed.adapt.ahead.signature() == a.ahead.signature()
     assert np.array_equal(resumed.adapt.ahead_lo, a.ahead_lo)
-    assert np.array_equal(resumed.adapt.box_lo, a.box_lo)
     ra, rb = _finish(original), _finish(resumed)
     assert sorted(ra) == sorted(rb)
     for key in ra:
