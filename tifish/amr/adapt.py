@@ -88,8 +88,6 @@ class Adaptive:
         self.ahead = None
         #: where the body's box goes on `ahead` (its look-ups started too); None: none
         self.ahead_lo = None
-        #: the body box's next place on the current hierarchy (its look-ups started)
-        self.box_lo = None
 
     def swept_points(self, t0: float, t1: float, h: float) -> np.ndarray:
         """The body's points at times from t0 to t1, at most `SAMPLE_TRAVEL` finest cells of
@@ -134,106 +132,68 @@ class Adaptive:
         intervals ahead, so it is not needed again at once, or takes `ahead`); moves
         ``patch`` with the body when the body's swept points come near its edge."""
         from tifish.amr import host_pool
+        from tifish.amr.regrid import regrid
 
         t0 = time.perf_counter()
         survey = self.survey(flow, dt)
-        need, near, n = self.plan(flow, dt, survey=survey)
+        need, pts, n = self.plan(flow, dt, survey=survey)
         changed = not holds_all(flow.hier, need)
         used_ahead = changed and self.ahead is not None and holds_all(self.ahead, need)
+        new = flow
         waiting = host_pool.pending() if used_ahead else 0
-        new, pts, soon = flow, near, None
         if changed:
-            new, pts = self._rebuild(flow, dt, n, survey, used_ahead, t0)
+            ahead, self.ahead = self.ahead, None
+            if used_ahead:
+                hier = ahead
+                near = pts
+                pts = self.swept_points(flow.time, flow.time + LOOKAHEAD * (n + 1) * dt,
+                                        flow.hier.finest.h)
+            else:
+                host_pool.forget_prepared()
+                hier, pts, _ = self.plan(flow, dt, LOOKAHEAD, survey)
+            t1 = time.perf_counter()
+            self.timings["plan"] += t1 - t0
+            new = regrid(flow, hier)
+            host_pool.forget_prepared()     # anything prepared and not taken
+            new.forcings = flow.forcings
+            self.timings["rebuild"] += time.perf_counter() - t1
         else:
-            soon = self.prepare_ahead(flow, dt, survey, patch)
+            self.prepare_ahead(flow, dt, survey, patch)
             self.timings["plan"] += time.perf_counter() - t0
         t2 = time.perf_counter()
-        moved = None
-        if patch is not None:
-            moved = self._place_box(new, patch, pts, near, soon, changed, used_ahead, dt, n)
+        if patch is not None and (changed or not patch.holds(pts, self.margin)):
+            lo = self.patch_lo(new, pts, patch.grid.shape)
+            if used_ahead and self.ahead_lo is not None and patch.holds(near, self.margin,
+                                                                        self.ahead_lo):
+                lo = self.ahead_lo          # where its look-ups were prepared
+            patch.bind(new, lo)
+        if changed:
+            self.ahead_lo = None
         self.timings["patch"] += time.perf_counter() - t2
         self.next_step = flow.step_count + n
         self.regrids += int(changed)
         self.wall += time.perf_counter() - t0
         self.history.append({"step": flow.step_count, "time": flow.time, "changed": changed,
                              "ahead": used_ahead, "prepared": self.ahead is not None,
-                             "unfinished": waiting, "box": moved,
+                             "unfinished": waiting,
                              "interval": n, "cells": new.hier.active_cells_per_level()})
         return new
 
-    def _rebuild(self, flow, dt: float, n: int, survey: tuple, used_ahead: bool, t0: float):
-        """(the flow on the new hierarchy, the body's points over its planning window)."""
-        from tifish.amr import host_pool
-        from tifish.amr.regrid import regrid
-
-        ahead, self.ahead = self.ahead, None
-        if used_ahead:
-            hier = ahead
-            pts = self.swept_points(flow.time, flow.time + LOOKAHEAD * (n + 1) * dt,
-                                    flow.hier.finest.h)
-        else:
-            host_pool.forget_prepared()
-            hier, pts, _ = self.plan(flow, dt, LOOKAHEAD, survey)
-        t1 = time.perf_counter()
-        self.timings["plan"] += t1 - t0
-        new = regrid(flow, hier)
-        host_pool.forget_prepared()     # anything prepared and not taken
-        new.forcings = flow.forcings
-        self.timings["rebuild"] += time.perf_counter() - t1
-        return new, pts
-
-    def _place_box(self, flow, patch, pts, near, soon, changed: bool, used_ahead: bool,
-                   dt: float, n: int) -> str | None:
-        """Move the body's box after a rebuild or when ``near`` (the next interval's points)
-        comes within the margin of its edge: centred on ``pts``, or where its look-ups
-        were prepared when the box holds ``near`` there. When ``soon`` (two intervals)
-        would leave it, prepare the look-ups of its next place now. Returns "prepared" or
-        "moved" when the box moved, else None."""
-        ready = self.ahead_lo if used_ahead else (None if changed else self.box_lo)
-        if changed:
-            self.ahead_lo = self.box_lo = None
-        if changed or not patch.holds(pts, self.margin):
-            lo, how = self.patch_lo(flow, pts, patch.grid.shape), "moved"
-            if ready is not None and patch.holds(near, self.margin, ready):
-                lo, how = ready, "prepared"
-            patch.bind(flow, lo)
-            self.box_lo = None
-            return how
-        if soon is not None and self.box_lo is None and not patch.holds(soon, self.margin):
-            wide = self.swept_points(flow.time, flow.time + LOOKAHEAD * (n + 1) * dt,
-                                     flow.hier.finest.h)
-            self.prepare_box(flow, self.patch_lo(flow, wide, patch.grid.shape), patch)
-        return None
-
-    def prepare_box(self, flow, lo, patch) -> None:
-        """Take finest cell ``lo`` as the body box's next place on ``flow``'s hierarchy and
-        start its look-ups (also a checkpoint's)."""
-        from tifish.amr import host_pool
-        from tifish.amr.patch import slot_jobs
-
-        self.box_lo = np.asarray(lo, dtype=np.int64)
-        for fn, args in slot_jobs(flow.hier.finest, self.box_lo, patch.grid):
-            host_pool.prepare(fn, *args)
-
-    def prepare_ahead(self, flow, dt: float, survey: tuple, patch=None) -> np.ndarray:
+    def prepare_ahead(self, flow, dt: float, survey: tuple, patch=None) -> None:
         """When the next plan may rebuild (the flow's hierarchy does not hold what two
         intervals need), plan the rebuild now and start its tables (and the look-ups of
         ``patch``, the body's box, where it would go), unless the hierarchy planned ahead
-        already holds those two intervals (module docstring). Returns the body's points
-        over the two intervals."""
+        already holds those two intervals (module docstring)."""
         from tifish.amr import host_pool
 
-        soon, soon_pts, _ = self.plan(flow, dt, 2, survey)
+        soon, _, _ = self.plan(flow, dt, 2, survey)
         if holds_all(flow.hier, soon) or (self.ahead is not None
                                           and holds_all(self.ahead, soon)):
-            return soon_pts
+            return
         host_pool.forget_prepared()
         hier, pts, _ = self.plan(flow, dt, LOOKAHEAD, survey)
         lo = self.patch_lo(flow, pts, patch.grid.shape) if patch is not None else None
         self.resume_ahead(flow, hier, lo, patch)
-        if self.box_lo is not None and patch is not None:   # its jobs were dropped above
-            self.prepare_box(flow, self.box_lo, patch)
-        return soon_pts
 
     def resume_ahead(self, flow, hierarchy, lo=None, patch=None) -> None:
         """Take ``hierarchy`` as `ahead` of ``flow`` and start its tables, and with ``lo``

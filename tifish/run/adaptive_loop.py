@@ -118,8 +118,6 @@ class AdaptiveFlowRun(RefinedFlowRun):
                 out[f"amr:ahead:{l}"] = lay.blocks
             if self.adapt.ahead_lo is not None:
                 out["amr:ahead_lo"] = np.asarray(self.adapt.ahead_lo)
-        if self.adapt.box_lo is not None:
-            out["amr:box_lo"] = np.asarray(self.adapt.box_lo)
         out["amr:cells"] = np.asarray(self._cells, dtype=np.int64).reshape(-1, self.cfg.levels)
         return out
 
@@ -152,9 +150,7 @@ class AdaptiveFlowRun(RefinedFlowRun):
         self.adapt.next_step = int(arrays["amr:next_step"])
         self._adapted = True
         self.adapt.regrids = int(arrays["amr:regrids"])
-        self.adapt.ahead = self.adapt.ahead_lo = self.adapt.box_lo = None
-        if "amr:box_lo" in arrays:
-            self.adapt.prepare_box(flow, arrays["amr:box_lo"], self.patch)
+        self.adapt.ahead = self.adapt.ahead_lo = None
         if "amr:ahead:1" in arrays:     # a hierarchy planned ahead, its tables started again
             self.adapt.resume_ahead(flow, hierarchy([arrays[f"amr:ahead:{l}"]
                                                      for l in levels[1:]]),
