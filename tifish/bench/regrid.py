@@ -17,9 +17,10 @@ the refluxing rows, plans 0.009, the body's box 0.007; 3.7 s per rebuild, 0.86 s
 rebuilds, 29 plans in 325 steps, 280 s). The steps then became twice as fast (replayed
 graphs), and the same rebuilds read 0.132 (0.435 s per step). With the next hierarchy planned
 ahead and its tables built in a worker process while the old one steps
-(`tifish.amr.adapt`, `tifish.amr.table_worker`): **0.094** in two runs (0.0941, 0.0939;
-rebuild 0.062, plans 0.019, the body's box 0.013; 6 rebuilds, 5 of them onto a hierarchy
-planned ahead at 1.2-1.6 s each, the first cold at 3-4 s; 0.42-0.44 s per step, 137-143 s).
+(`tifish.amr.adapt`, `tifish.amr.table_worker`): **0.089** (rebuild 0.058, plans 0.018,
+the body's box 0.013; 0.0941 and 0.0939 on two commits before; 6 rebuilds, 5 of them onto a
+hierarchy planned ahead at 1.2-1.6 s each, the first cold at 3-4 s; 0.42-0.44 s per step,
+136-143 s).
 The quick variant checks the plumbing (ℓ/64 rebuilds rarely in 2 ms: 0 rebuilds, 4 plans,
 share 0.004, 130 s).
 """
