@@ -88,3 +88,32 @@ def test_a_prepared_job_that_failed_runs_again_in_the_caller(monkeypatch):
     with pytest.raises(ValueError, match="nesting violated"):      # its own error stays
         monkeypatch.setitem(host_pool._prepared, host_pool.job_key(_fails, ()), broken)
         host_pool.submit(_fails).result()
+
+
+_EXITING = """
+import numpy as np
+from tifish.amr import host_pool
+host_pool.prepare(np.ones, 20_000_000)
+host_pool.prepare(np.ones, 20_000_000 + 1)
+print(host_pool._process.dir, flush=True)
+"""
+
+
+def test_a_run_that_ends_with_jobs_out_leaves_nothing_behind():
+    """The parent exits while the worker still computes: no traceback from the worker, no
+    worker process and no table files left in memory."""
+    import subprocess
+    import sys
+
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p))
+    done = subprocess.run([sys.executable, "-c", _EXITING], capture_output=True, text=True,
+                          env=env, timeout=120)
+    assert done.returncode == 0, done.stderr
+    where = done.stdout.strip().splitlines()[-1]
+    for _ in range(300):
+        if not os.path.exists(where):
+            break
+        time.sleep(0.05)
+    assert not os.path.exists(where)
+    time.sleep(0.5)
+    assert "Traceback" not in done.stderr

@@ -166,27 +166,49 @@ class TableWorker:
 
 
 def _serve(where: str) -> None:
+    """Answer jobs until the parent is gone (its pipe closed, or this process re-parented),
+    then remove the directory: files written after the parent's own clean-up at its exit
+    would otherwise stay in memory."""
     # the answers get the pipe on fd 1 to themselves: whatever an import prints (Taichi's
     # banner) goes to /dev/null instead of into the stream
     stdin = sys.stdin.buffer
     stdout = os.fdopen(os.dup(1), "wb")
     devnull = os.open(os.devnull, os.O_WRONLY)
     os.dup2(devnull, 1)
-    while True:
+    parent = os.getppid()
+    try:
+        while True:
+            try:
+                job, fn, args = pickle.load(stdin)
+            except (EOFError, OSError):
+                return
+            if os.getppid() != parent:
+                return
+            answer = _answer(where, job, fn, args)
+            try:
+                pickle.dump(answer, stdout, protocol=pickle.HIGHEST_PROTOCOL)
+                stdout.flush()
+            except (BrokenPipeError, OSError):
+                return
+    finally:
+        shutil.rmtree(where, ignore_errors=True)
+
+
+def _answer(where: str, job: int, fn, args) -> tuple:
+    """(job, True, Stored) or (job, False, the error: sent back to the caller, who raises
+    it; as a RuntimeError of its text where the error itself does not pickle)."""
+    try:
+        path = os.path.join(where, f"{job}.pickle")
+        with open(path + ".part", "wb") as f:
+            pickle.dump(fn(*args), f, protocol=pickle.HIGHEST_PROTOCOL)
+        os.replace(path + ".part", path)
+        return job, True, Stored(path)
+    except Exception as e:
         try:
-            job, fn, args = pickle.load(stdin)
-        except EOFError:
-            return
-        try:
-            path = os.path.join(where, f"{job}.pickle")
-            with open(path + ".part", "wb") as f:
-                pickle.dump(fn(*args), f, protocol=pickle.HIGHEST_PROTOCOL)
-            os.replace(path + ".part", path)
-            answer = (job, True, Stored(path))
-        except Exception as e:          # sent back to the caller, who raises it
-            answer = (job, False, e)
-        pickle.dump(answer, stdout, protocol=pickle.HIGHEST_PROTOCOL)
-        stdout.flush()
+            pickle.dumps(e)
+        except Exception:
+            e = RuntimeError(f"{type(e).__name__}: {e}")
+        return job, False, e
 
 
 if __name__ == "__main__":
