@@ -6,14 +6,14 @@ import tifish
 from tifish.amr import host_pool
 
 
-def test_run_all_keeps_order_and_raises():
-    out = host_pool.run_all([lambda k=k: np.full(3, k) for k in range(7)])
-    assert [int(a[0]) for a in out] == list(range(7))
+def test_submitted_jobs_keep_their_results_and_errors():
+    jobs = [host_pool.submit(lambda k=k: np.full(3, k)) for k in range(7)]
+    assert [int(j.result()[0]) for j in jobs] == list(range(7))
 
     def bad():
         raise ValueError("nesting")
     try:
-        host_pool.run_all([lambda: 1, bad])
+        host_pool.submit(bad).result()
     except ValueError as e:
         assert "nesting" in str(e)
     else:
@@ -70,14 +70,14 @@ def test_a_forked_child_builds_with_its_own_threads():
     """A process forked after the pool started (a batch worker) still gets its jobs run."""
     import multiprocessing as mp
 
-    host_pool.run_all([lambda: 1, lambda: 2])          # the parent's pool is running
+    host_pool.submit(lambda: 1).result()               # the parent's pool is running
     ctx = mp.get_context("fork")
     with ctx.Pool(1) as pool:
         assert pool.apply_async(_child_jobs).get(timeout=60) == [0, 1, 2]
 
 
 def _child_jobs():
-    return host_pool.run_all([lambda k=k: k for k in range(3)])
+    return [j.result() for j in [host_pool.submit(lambda k=k: k) for k in range(3)]]
 
 
 def _count_blocks(layout, k):

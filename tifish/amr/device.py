@@ -6,7 +6,7 @@ import ctypes
 import numpy as np
 import taichi as ti
 
-from tifish.amr.ghosts import GhostTable, PackedGhosts, pack
+from tifish.amr.ghosts import GhostTable, PackedGhosts, int32_indices, pack
 from tifish.amr.replay import direct as _direct
 from tifish.amr.layout import LevelLayout
 from tifish.amr.transfer import RefluxTable
@@ -92,13 +92,8 @@ def _filled_from(a: np.ndarray, dtype):
 
 
 def index_array(a: np.ndarray):
-    """An int32 ndarray holding ``a`` (flat indices fit: a level has < 2³¹ values)."""
-    if isinstance(a, np.ndarray) and a.dtype == np.int32:     # checked when packed
-        return _filled_from(np.ascontiguousarray(a), ti.i32)
-    a = np.ascontiguousarray(np.asarray(a, dtype=np.int64))
-    if a.size and a.max() >= 2 ** 31:
-        raise OverflowError("flat index beyond int32")
-    return _filled_from(a.astype(np.int32), ti.i32)
+    """An int32 ndarray holding ``a`` (`int32_indices`)."""
+    return _filled_from(int32_indices(a), ti.i32)
 
 
 def real_array(a: np.ndarray, dtype):

@@ -279,9 +279,11 @@ class PackedGhosts:
     empty: bool
 
 
-def _int32(a: np.ndarray) -> np.ndarray:
+def int32_indices(a: np.ndarray) -> np.ndarray:
+    """Indices ``a`` as contiguous int32 (flat indices fit: a level has < 2³¹ values; an
+    int32 array fits by its type, others are checked)."""
     a = np.asarray(a)
-    if a.size and (a.max() >= 2 ** 31 or a.min() < -2 ** 31):
+    if a.dtype != np.int32 and a.size and (a.max() >= 2 ** 31 or a.min() < -2 ** 31):
         raise OverflowError("flat index beyond int32")
     return np.ascontiguousarray(a, dtype=np.int32)
 
@@ -295,10 +297,10 @@ def pack(t: GhostTable, split: bool = True) -> PackedGhosts:
         one &= t.from_parent[np.minimum(first, len(t.src) - 1)] == 0
     keep = np.nonzero(~one)[0]
     ent = row_entries(t.ptr, keep)
-    return PackedGhosts(_int32(t.rows[one]), _int32(t.src[first[one]]),
-                        np.ascontiguousarray(t.weight[first[one]]), _int32(t.rows[keep]),
-                        _int32(np.concatenate([[0], np.cumsum(count[keep])])),
-                        _int32(np.where(t.from_parent[ent] != 0, -1 - t.src[ent], t.src[ent])),
+    return PackedGhosts(int32_indices(t.rows[one]), int32_indices(t.src[first[one]]),
+                        np.ascontiguousarray(t.weight[first[one]]), int32_indices(t.rows[keep]),
+                        int32_indices(np.concatenate([[0], np.cumsum(count[keep])])),
+                        int32_indices(np.where(t.from_parent[ent] != 0, -1 - t.src[ent], t.src[ent])),
                         np.ascontiguousarray(t.weight[ent]), t.n_rows == 0)
 
 
@@ -308,7 +310,7 @@ def merge_packed(a: PackedGhosts, b: PackedGhosts) -> PackedGhosts:
                         np.concatenate([a.copy_src, b.copy_src]),
                         np.concatenate([a.copy_weight, b.copy_weight]),
                         np.concatenate([a.rows, b.rows]),
-                        _int32(np.concatenate([a.ptr, b.ptr[1:].astype(np.int64)
+                        int32_indices(np.concatenate([a.ptr, b.ptr[1:].astype(np.int64)
                                                + int(a.ptr[-1])])),
                         np.concatenate([a.src, b.src]), np.concatenate([a.weight, b.weight]),
                         a.empty and b.empty)

@@ -155,10 +155,3 @@ def forget_prepared() -> None:
                 value.discard()
     _prepared.clear()
 
-
-def run_all(jobs) -> list:
-    """The results of the callables ``jobs``, in order, built on the worker threads."""
-    jobs = list(jobs)
-    if len(jobs) < 2 or workers() == 1:
-        return [job() for job in jobs]
-    return [f.result() for f in [submit(job) for job in jobs]]

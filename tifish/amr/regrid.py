@@ -67,8 +67,8 @@ def host_jobs(flow, hierarchy: Hierarchy) -> list:
 
 
 def prepare(flow, hierarchy: Hierarchy) -> None:
-    """Start the host tables of a later ``regrid(flow, hierarchy)`` now, on the worker
-    threads, while ``flow`` steps on (`tifish.amr.host_pool.prepare`): that regrid then
+    """Start the host tables of a later ``regrid(flow, hierarchy)`` now, in the worker
+    process, while ``flow`` steps on (`tifish.amr.host_pool.prepare`): that regrid then
     only uploads them. The jobs read the layouts alone, so the regrid's result is the same
     bit for bit."""
     for fn, args in host_jobs(flow, hierarchy):
