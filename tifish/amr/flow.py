@@ -129,7 +129,8 @@ class AMRFlow:
         *faces, fluxes = [host_pool.submit(fn, *args) for fn, args in
                           table_jobs(hierarchy, sides, self.reflux_tangential,
                                      self.reflux_normal)]
-        self.poisson = CompositePoisson(hierarchy, dtype,
+        pre, post = self.projection_sweeps
+        self.poisson = CompositePoisson(hierarchy, dtype, pre=pre, post=post,
                                         reuse=reuse.poisson if reuse is not None else None)
         self.levels = [LevelFlow(lay, dtype) for lay in hierarchy.levels]
         for c, job in enumerate(faces):
@@ -202,6 +203,12 @@ class AMRFlow:
             self.synchronised = False
         self.slot = new
 
+    #: Gauss-Seidel sweeps (before, after) per level of the projection's V-cycles. The time
+    #: step's solve is warm-started and stops at an absolute divergence tolerance, so it
+    #: takes one cycle either way: V(1,1) needed 1.002 cycles per step on amr-sphere (full)
+    #: against V(2,2)'s 1.000, at 68 against 74 ms per step (medians of 96 alternated
+    #: steps), C_d the same to 2e-7. A standalone solver (amr-poisson) keeps V(2,2)
+    projection_sweeps = (1, 1)
     #: refluxing at coarse-fine boundaries (`tifish.amr.momentum_flux`): the tangential
     #: components' coarse fluxes from the fine ones; the normal component's extended fine
     #: CVs make the slab case exactly conservative but put an O(h) error on the boundary

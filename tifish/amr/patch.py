@@ -140,8 +140,7 @@ class FinestPatch:
         X, val = self._probe[len(pts)]
         X.from_numpy(pts.astype(np.float32 if g.dtype == ti.f32 else np.float64))
         x0 = ti.math.vec3(*[float(v) for v in g.origin])
-        for c in range(3):
-            kib.interpolate_face(self.absent[c], X, val, c, x0, g.h, width)
+        kib.interpolate_faces(*self.absent, X, val, x0, g.h, width)
         out |= np.any(val.to_numpy() > 0, axis=1)
         return int(out.sum())
 

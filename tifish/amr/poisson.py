@@ -199,13 +199,13 @@ class CompositePoisson:
         return math.sqrt(max(self._partial_sum(), 0.0))
 
     # --- the preconditioner --------------------------------------------------------------
-    def vcycle(self, r: list, z: list) -> None:
-        """z ≈ L⁻¹ r (one FAC V-cycle from zero): down to the bottom, the bottom (on the host
-        if factorised, between the two sequences), up."""
+    def vcycle(self, r: list, z: list, add: bool = False) -> None:
+        """z ≈ L⁻¹ r (one FAC V-cycle from zero; ``add``: z += that): down to the bottom, the
+        bottom (on the host if factorised, between the two sequences), up."""
         self._run("down", S.down, r=r)
         if self.direct_bottom is not None:
             self.direct_bottom.solve(self.mg[-1].e, self.mg[-1].rhs)
-        self._run("up", S.up, z=z)
+        self._run("up add" if add else "up", partial(S.up, add=add), z=z)
 
     # --- the solve -----------------------------------------------------------------------
     def solve(self, b: list, x: list, rtol: float = 1e-10, max_iterations: int = 50,
@@ -275,7 +275,7 @@ class CompositePoisson:
         of a time step, warm-started, usually needs one or two cycles (at least
         ``min_cycles``)."""
         self.remove_mean(b)
-        r, z = self._scratch_pair()
+        r = self._scratch()
         # the time step gives an absolute tolerance (rtol 0): no norm of b to take
         target = max(rtol * math.sqrt(self.dot(b, b)), atol) if rtol > 0 else atol
         res = self.residual_norm(x, b, r)
@@ -286,8 +286,7 @@ class CompositePoisson:
         self.last_history = [res]
         cycles = 0
         while (res > target or cycles < min_cycles) and cycles < max_cycles:
-            self.vcycle(r, z)
-            self.axpby(x, z, x, 1.0, 1.0)
+            self.vcycle(r, x, add=True)
             cycles += 1
             new = self.residual_norm(x, b, r)
             self.last_history.append(new)
@@ -300,18 +299,17 @@ class CompositePoisson:
         self.last_iterations = self.last_vcycles = cycles
         return res
 
-    def _scratch_pair(self):
-        if not hasattr(self, "_pair"):
-            self._pair = (self.new_vector(), self.new_vector())
-        return self._pair
+    def _scratch(self):
+        if not hasattr(self, "_residual"):
+            self._residual = self.new_vector()
+        return self._residual
 
     def fac_solve(self, b: list, x: list, cycles: int) -> list[float]:
         """FAC alone as a stationary iteration, x += V(b - L x); returns ‖r‖ per cycle."""
         self.remove_mean(b)
-        r, z = self.new_vector(), self.new_vector()
+        r = self.new_vector()
         hist = [self.residual_norm(x, b, r)]
         for _ in range(cycles):
-            self.vcycle(r, z)
-            self.axpby(x, z, x, 1.0, 1.0)
+            self.vcycle(r, x, add=True)
             hist.append(self.residual_norm(x, b, r))
         return hist

@@ -87,9 +87,8 @@ def residual(P, launch, x: list, b: list, r: list) -> None:
     """r = b - L x, and each level's per-block sums of r² (``P._partial``)."""
     apply(P, launch, x, r)
     for l, lay in enumerate(P.hier.levels):
-        args = (lay.n_blocks, lay.block, lay.n, lay.ghost)
-        launch(K.axpby_interior, b[l], r[l], r[l], 1.0, -1.0, *args)
-        launch(K.block_dot, r[l], r[l], P.masks[l], P._partial[l], *args)
+        launch(K.subtract_and_square, b[l], r[l], P.masks[l], P._partial[l], lay.n_blocks,
+               lay.block, lay.n, lay.ghost)
 
 
 def down(P, launch, r: list) -> None:
@@ -122,8 +121,9 @@ def down(P, launch, r: list) -> None:
                nb, B, n, g, m.layout.h ** 2)
 
 
-def up(P, launch, z: list) -> None:
-    """The V-cycle from the bottom's solution up, its correction into z."""
+def up(P, launch, z: list, add: bool = False) -> None:
+    """The V-cycle from the bottom's solution up, its correction into z (``add``: onto z,
+    a FAC cycle's x += V r without a pass that copies the correction out first)."""
     for m in reversed(P.mg[:-1]):
         c = m.coarse
         fill(c, c.e, c.ghost_parent.e if c.ghost_parent else c.e, "all", 1.0, launch)
@@ -131,5 +131,5 @@ def up(P, launch, z: list) -> None:
         launch(K.prolong_add, c.e, m.e, cf, pidx, w)
         smooth(m, P.post, 1.0, launch)
     for l, (m, lay) in enumerate(zip(P.levels, P.hier.levels)):
-        launch(K.axpby_interior, m.e, m.e, z[l], 1.0, 0.0, lay.n_blocks, lay.block, lay.n,
-               lay.ghost)
+        launch(K.axpby_interior, m.e, z[l] if add else m.e, z[l], 1.0, 1.0 if add else 0.0,
+               lay.n_blocks, lay.block, lay.n, lay.ghost)

@@ -146,9 +146,11 @@ class ImmersedBody:
         self.F.fill(1.0)
         for d in range(3):
             self._scratch[d].fill(0.0)
-            kib.spread_face(self.F, self.dV, self.X, self._scratch[d], d, x0, grid.h, 1.0,
-                            self.width)
-            kib.interpolate_face(self._scratch[d], self.X, self.gain, d, x0, grid.h, self.width)
+        # the three components at once, with the kernels the forcing passes launch anyway
+        # (component d spreads only onto scratch d and reads only it back: the same sums as
+        # one component at a time), so a new body compiles no kernels of its own for this
+        kib.spread_faces(self.F, self.dV, self.X, *self._scratch, x0, grid.h, 1.0, self.width)
+        kib.interpolate_faces(*self._scratch, self.X, self.gain, x0, grid.h, self.width)
 
     def state(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """Point positions (P,3) m and velocities (P,3) m/s at time t."""

@@ -199,6 +199,24 @@ def block_dot(x: nd, y: nd, mask: nd, partial: nd, nb: ti.i32, B: ti.i32, n: ti.
 
 
 @ti.kernel
+def subtract_and_square(b: nd, r: nd, mask: nd, partial: nd, nb: ti.i32, B: ti.i32,
+                        n: ti.i32, g: ti.i32):
+    """r = b - r on the interior cells and partial[s] = Σ mask · r² over block s (float64):
+    a residual's last two passes (`axpby_interior`, `block_dot`) in one, the same values."""
+    ti.loop_config(serialize=ti.static(serial()))
+    for s in range(nb):
+        acc = ti.cast(0.0, ti.f64)
+        for i in range(B):
+            for j in range(B):
+                for k in range(B):
+                    idx = cell(s, i, j, k, n, g)
+                    v = b[idx] - r[idx]
+                    r[idx] = v
+                    acc += ti.cast(mask[idx], ti.f64) * ti.cast(v, ti.f64) * ti.cast(v, ti.f64)
+        partial[s] = acc
+
+
+@ti.kernel
 def block_sum(x: nd, mask: nd, partial: nd, nb: ti.i32, B: ti.i32, n: ti.i32, g: ti.i32):
     """partial[s] = Σ mask · x over the interior of block s (float64)."""
     ti.loop_config(serialize=ti.static(serial()))
