@@ -105,8 +105,12 @@ def refined_sphere(cfg: dict, steps: int | None = None, log_every: int = 0,
                    boundary=Boundary.channel(_sphere.U, lateral="freeslip"))
     h = hier.finest.h
     pos, vol = sphere_cloud(0.5 * _sphere.D, 0.75 * h, retraction=RETRACTION * h)
+    # the forcing's box: the sphere, the stress surface 1.33 h outside it and the support
+    # of both (a box over the whole finest level copied 4.6 times the faces in and out)
+    half = int(math.ceil(0.5 * _sphere.D / h + OFFSET_CELLS)) + 3
+    centre = np.floor(-hier.origin / h).astype(np.int64)
     body = FinestLevelBody(ImmersedBody(pos, vol, iterations=2, kernel="roma3"),
-                           FinestPatch(flow))
+                           FinestPatch(flow, centre - half, centre + half))
     flow.forcings.append(body)
     flow.set_velocity(lambda X, c, _h: np.full(len(X), _sphere.U if c == 0 else 0.0))
     t_end, average = cfg["t_end"], cfg["average"]
