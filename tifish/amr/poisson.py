@@ -263,7 +263,7 @@ class CompositePoisson:
             res = math.sqrt(max(self.dot(r, r), 0.0))
             self.last_history.append(res)
         self.remove_mean(x)
-        self.synchronise(x, "all")
+        self.synchronise(x)
         self.last_iterations, self.last_vcycles = it, vcycles
         return res
 
@@ -295,7 +295,7 @@ class CompositePoisson:
                 return self.solve(b, x, rtol=rtol, atol=atol)
             res = new
         self.remove_mean(x)
-        self.synchronise(x, "all")
+        self.synchronise(x)
         self.last_iterations = self.last_vcycles = cycles
         return res
 
