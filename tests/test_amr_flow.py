@@ -97,3 +97,22 @@ def test_checkpoint_restart_is_bit_identical(tmp_path):
     with pytest.raises(SnapshotMismatch):
         checkpoint.restore(other, dict(np.load(tmp_path / "ck.npz")))
 
+
+
+def test_pressure_stays_synchronised_without_a_fill():
+    """The step fills p's ghosts and covered cells only for new arrays: p += ρ ψ / dt with ψ
+    synchronised keeps them those of a synchronised p. A fresh fill of the p a few steps
+    leave agrees with them to round-off (and in the cells the step reads, the face ghosts)."""
+    f = _flow(16, [amr_tgv.BOX])
+    f.set_velocity(amr_tgv.exact(0.0))
+    f.project(None)
+    for _ in range(4):
+        f.step(0.02)
+    assert f.pressure_synchronised
+    kept = [p.to_numpy() for p in f.p]
+    f.poisson.synchronise(f.p)
+    scale = max(np.max(np.abs(k)) for k in kept)
+    assert scale > 1e-3                         # the vortex's pressure, not zeros
+    assert not f.poisson.levels[1].ghosts_face.empty     # there are ghosts to fill
+    for k, p in zip(kept, f.p):
+        np.testing.assert_allclose(k, p.to_numpy(), rtol=0, atol=1e-12 * scale)

@@ -3,9 +3,9 @@ number a step leaves behind, so a restored run continues bit for bit.
 
 State: per level the face velocities, both Adams-Bashforth histories, the pressure and the
 last ψ (the warm start of the next solve), plus the history slot, time, step count and the
-previous dt (None before the first step: an entry all the same). The tables (ghosts,
-transfers) are not state: they follow from the blocks, which the checkpoint holds so that a
-restore into another hierarchy is refused.
+previous dt (None before the first step: an entry all the same) and whether p's ghosts are
+synchronised. The tables (ghosts, transfers) are not state: they follow from the blocks,
+which the checkpoint holds so that a restore into another hierarchy is refused.
 """
 from __future__ import annotations
 
@@ -35,6 +35,7 @@ def capture(flow) -> dict[str, np.ndarray]:
     out["n:time"] = np.asarray(flow.time)
     out["n:step_count"] = np.asarray(flow.step_count)
     out["n:dt_prev"] = np.asarray(np.nan if flow.dt_prev is None else flow.dt_prev)
+    out["n:pressure_synchronised"] = np.asarray(flow.pressure_synchronised)
     return out
 
 
@@ -57,6 +58,9 @@ def restore(flow, saved: dict) -> None:
     for k, arr in arrays.items():
         arr.from_numpy(saved[f"a:{k}"])
     flow.synchronised = False
+    # p's ghosts as saved: synchronising them again would change their last bits (older
+    # checkpoints, without the entry, are synchronised)
+    flow.pressure_synchronised = bool(saved.get("n:pressure_synchronised", False))
     flow.slot = int(saved["n:slot"])
     flow.time = float(saved["n:time"])
     flow.step_count = int(saved["n:step_count"])

@@ -45,7 +45,6 @@ from tifish.amr.sides import SideFaces
 from tifish.flow.boundary import INFLOW, Boundary
 from tifish.flow.cfl import stable_dt
 from tifish.flow.solver import FlowSolver
-from tifish.kernels import amr as K
 from tifish.kernels import amr_flow as KF
 
 
@@ -154,6 +153,10 @@ class AMRFlow:
         self.forcings: list = []
         self.monitor = None              # as FlowSolver.monitor
         self.synchronised = False        # ghosts and covered faces match the own faces
+        # p's ghosts and covered cells are those of a synchronised field: each step's
+        # p += ρ ψ / dt adds a synchronised ψ to them (linear fills), so only new arrays (a
+        # regrid's, a restore's of an unsynchronised p) are synchronised in the step
+        self.pressure_synchronised = False
         self.last_iterations = 0
         self.profile = False             # time the phases (with a sync around each)
         self.timings: dict = defaultdict(float)
@@ -194,7 +197,9 @@ class AMRFlow:
         """u ← u* on every level (AB2 convection-diffusion, lagged pressure gradient)."""
         with self._phase("ghosts"):
             self.ensure_synchronised()       # the last projection left it so, as a rule
-            self.poisson.synchronise(self.p)
+            if not self.pressure_synchronised:
+                self.poisson.synchronise(self.p)
+                self.pressure_synchronised = True
         first = self.dt_prev is None
         ratio = 0.0 if first else dt / self.dt_prev
         new = 1 - self.slot
@@ -274,8 +279,7 @@ class AMRFlow:
         self._replay("correct", FS.correct)
         if dt is not None:
             # whole arrays: p's ghosts stay those of a synchronised field (ψ ends synchronised)
-            for p, psi in zip(self.p, self.psi):
-                K.axpby(p, psi, p, 1.0, self.density / dt)
+            self._replay("pressure", FS.pressure_update, c=self.density / dt)
         else:
             for x in self.psi:
                 x.fill(0)

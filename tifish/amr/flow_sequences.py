@@ -82,3 +82,9 @@ def divergence(F, launch, out: list) -> None:
         lay = lf.layout
         launch(KF.divergence, *lf.u, o, lf.lay, lay.n_blocks, lay.block, lay.ghost,
                1.0 / lay.h)
+
+
+def pressure_update(F, launch, c) -> None:
+    """p += c ψ on every level's whole array (ghosts included: ψ is synchronised)."""
+    for p, psi in zip(F.p, F.psi):
+        launch(K.axpby, p, psi, p, 1.0, c)

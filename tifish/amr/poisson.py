@@ -101,6 +101,9 @@ class CompositePoisson:
                                                                        "face"),
                                                      dtype, split=False)
         self._partial = [ti.ndarray(ti.f64, shape=(max(x.n_blocks, 1),)) for x in lv]
+        # the solver's reductions: every level's per-block sums in one array (one download)
+        self._sums_base = np.concatenate([[0], np.cumsum([x.n_blocks for x in lv])])
+        self._sums = ti.ndarray(ti.f64, shape=(max(int(self._sums_base[-1]), 1),))
         self.last_iterations = 0
         self.last_vcycles = 0
         self.last_history: list[float] = []
@@ -143,8 +146,9 @@ class CompositePoisson:
         return [device.level_array(lay, self.dtype) for lay in self.hier.levels]
 
     def _partial_sum(self) -> float:
-        """Σ over the levels of the per-block sums a sequence left in ``_partial``, × h³."""
-        return sum(float(np.sum(device.download(self._partial[l])[:lay.n_blocks])) * lay.h ** 3
+        """Σ over the levels of the per-block sums a sequence left in ``_sums``, × h³."""
+        sums, base = device.download(self._sums), self._sums_base
+        return sum(float(np.sum(sums[base[l]:base[l + 1]])) * lay.h ** 3
                    for l, lay in enumerate(self.hier.levels))
 
     def dot(self, x: list, y: list) -> float:

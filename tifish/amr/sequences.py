@@ -37,16 +37,23 @@ def _levels(P):
             enumerate(P.hier.levels)]
 
 
+def _sums(P, l: int) -> tuple:
+    """The per-block sums' array and level l's first entry in it."""
+    return P._sums, int(P._sums_base[l])
+
+
 def dot(P, launch, x: list, y: list) -> None:
-    """Per-block sums of x y over valid cells into ``P._partial`` (float64)."""
+    """Per-block sums of x y over valid cells into ``P._sums`` (float64)."""
     for l, args in _levels(P):
-        launch(K.block_dot, x[l], y[l], P.masks[l], P._partial[l], *args)
+        sums, base = _sums(P, l)
+        launch(K.block_dot, x[l], y[l], P.masks[l], sums, *args, base)
 
 
 def integral(P, launch, x: list) -> None:
-    """Per-block sums of x over valid cells into ``P._partial``."""
+    """Per-block sums of x over valid cells into ``P._sums``."""
     for l, args in _levels(P):
-        launch(K.block_sum, x[l], P.masks[l], P._partial[l], *args)
+        sums, base = _sums(P, l)
+        launch(K.block_sum, x[l], P.masks[l], sums, *args, base)
 
 
 def add(P, launch, x: list, c) -> None:
@@ -84,11 +91,12 @@ def apply(P, launch, x: list, out: list) -> None:
 
 
 def residual(P, launch, x: list, b: list, r: list) -> None:
-    """r = b - L x, and each level's per-block sums of r² (``P._partial``)."""
+    """r = b - L x, and each level's per-block sums of r² (``P._sums``)."""
     apply(P, launch, x, r)
     for l, lay in enumerate(P.hier.levels):
-        launch(K.subtract_and_square, b[l], r[l], P.masks[l], P._partial[l], lay.n_blocks,
-               lay.block, lay.n, lay.ghost)
+        sums, base = _sums(P, l)
+        launch(K.subtract_and_square, b[l], r[l], P.masks[l], sums, lay.n_blocks,
+               lay.block, lay.n, lay.ghost, base)
 
 
 def down(P, launch, r: list) -> None:

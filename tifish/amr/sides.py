@@ -11,13 +11,17 @@ gradient), so the correction leaves the boundary faces alone.
 """
 from __future__ import annotations
 
+from functools import partial
+
 import numpy as np
+
+import taichi as ti
 
 from tifish.amr import device
 from tifish.amr.face_ghosts import INFLOW, OUTFLOW, PERIODIC, canonical_face
 from tifish.amr.layout import LevelLayout
+from tifish.amr.replay import direct, replayed
 from tifish.kernels import amr_flow as KF
-from tifish.kernels.readback import read3, scratch
 
 
 class SideFaces:
@@ -55,29 +59,51 @@ class SideFaces:
                 "store": device.real_array(cat["store"], dtype)})
         self.has_outflow = OUTFLOW in tuple(sides)
 
+        self._sums = ti.ndarray(ti.f64, shape=(3,))     # `side_flux`'s sums
+
+    #: replay the launches from compiled graphs (`tifish.amr.replay`), as the solver does:
+    #: about fifteen launches a step, most of them of a few hundred faces
+    replay = True
+
+    def _run(self, key, body, u: list, **scalars) -> None:
+        if not self.replay:
+            body(self, direct, u=u, **scalars)
+            return
+        replayed(self.__dict__.setdefault("_graphs", {}), key, body, self, scalars, {"u": u},
+                 lambda: [ti.ndarray(a.dtype, a.shape) for a in u])
+
     def outflow_update(self, u: list, courant: float) -> None:
         """Convective outflow values from the current (old) velocity, before it changes."""
-        for c, t in enumerate(self.rows):
-            if t is not None and self.has_outflow:
-                KF.side_outflow(u[c], t["faces"], t["inner"], t["kinds"], t["store"], courant)
+        if self.has_outflow:      # (an outflow side has rows)
+            self._run("outflow", _outflow, u, courant=courant)
 
     def apply(self, u: list, balance: bool = True) -> None:
         """Set every boundary face; with ``balance``, shift the outflow faces so the net
         volume flux through the box is zero."""
-        for c, t in enumerate(self.rows):
-            if t is not None:
-                KF.side_set(u[c], t["faces"], t["store"])
-        if not (balance and self.has_outflow):
+        if all(t is None for t in self.rows):         # a periodic box: no sides
             return
-        out = scratch(3)
-        out.fill(0)
-        for c, t in enumerate(self.rows):
-            if t is not None:
-                KF.side_flux(u[c], t["faces"], t["outward"], t["kinds"], out)
-        q_in, q_out, n_out = read3(out)
-        if n_out > 0:
-            delta = (q_in - q_out) / n_out
-            for c, t in enumerate(self.rows):
-                if t is not None:
-                    KF.side_shift(u[c], t["faces"], t["outward"], t["kinds"], t["store"],
-                                  delta)
+        balance = bool(balance and self.has_outflow)
+        self._run(("apply", balance), partial(_apply, balance=balance), u)
+
+
+def _outflow(S: SideFaces, launch, u: list, courant) -> None:
+    for c, t in enumerate(S.rows):
+        if t is not None:
+            launch(KF.side_outflow, u[c], t["faces"], t["inner"], t["kinds"], t["store"],
+                   courant)
+
+
+def _apply(S: SideFaces, launch, u: list, balance: bool) -> None:
+    for c, t in enumerate(S.rows):
+        if t is not None:
+            launch(KF.side_set, u[c], t["faces"], t["store"])
+    if not balance:
+        return
+    launch(KF.side_sums_zero, S._sums)
+    for c, t in enumerate(S.rows):
+        if t is not None:
+            launch(KF.side_flux, u[c], t["faces"], t["outward"], t["kinds"], S._sums)
+    for c, t in enumerate(S.rows):
+        if t is not None:
+            launch(KF.side_balance, u[c], t["faces"], t["outward"], t["kinds"], t["store"],
+                   S._sums)

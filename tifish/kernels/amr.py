@@ -183,9 +183,10 @@ def axpby_interior(x: nd, y: nd, out: nd, a: float, b: float, nb: ti.i32, B: ti.
 
 @ti.kernel
 def block_dot(x: nd, y: nd, mask: nd, partial: nd, nb: ti.i32, B: ti.i32, n: ti.i32,
-              g: ti.i32):
-    """partial[s] = Σ mask · x · y over the interior of block s (float64; one block per
-    thread and no atomics, so every backend sums the same way)."""
+              g: ti.i32, base: ti.i32):
+    """partial[base + s] = Σ mask · x · y over the interior of block s (float64; one block
+    per thread and no atomics, so every backend sums the same way; ``base``: the level's
+    first entry, so that every level's sums come back in one download)."""
     ti.loop_config(serialize=ti.static(serial()))
     for s in range(nb):
         acc = ti.cast(0.0, ti.f64)
@@ -195,13 +196,13 @@ def block_dot(x: nd, y: nd, mask: nd, partial: nd, nb: ti.i32, B: ti.i32, n: ti.
                     idx = cell(s, i, j, k, n, g)
                     acc += ti.cast(mask[idx], ti.f64) * ti.cast(x[idx], ti.f64) \
                         * ti.cast(y[idx], ti.f64)
-        partial[s] = acc
+        partial[base + s] = acc
 
 
 @ti.kernel
 def subtract_and_square(b: nd, r: nd, mask: nd, partial: nd, nb: ti.i32, B: ti.i32,
-                        n: ti.i32, g: ti.i32):
-    """r = b - r on the interior cells and partial[s] = Σ mask · r² over block s (float64):
+                        n: ti.i32, g: ti.i32, base: ti.i32):
+    """r = b - r on the interior cells and partial[base + s] = Σ mask · r² over block s:
     a residual's last two passes (`axpby_interior`, `block_dot`) in one, the same values."""
     ti.loop_config(serialize=ti.static(serial()))
     for s in range(nb):
@@ -213,12 +214,13 @@ def subtract_and_square(b: nd, r: nd, mask: nd, partial: nd, nb: ti.i32, B: ti.i
                     v = b[idx] - r[idx]
                     r[idx] = v
                     acc += ti.cast(mask[idx], ti.f64) * ti.cast(v, ti.f64) * ti.cast(v, ti.f64)
-        partial[s] = acc
+        partial[base + s] = acc
 
 
 @ti.kernel
-def block_sum(x: nd, mask: nd, partial: nd, nb: ti.i32, B: ti.i32, n: ti.i32, g: ti.i32):
-    """partial[s] = Σ mask · x over the interior of block s (float64)."""
+def block_sum(x: nd, mask: nd, partial: nd, nb: ti.i32, B: ti.i32, n: ti.i32, g: ti.i32,
+              base: ti.i32):
+    """partial[base + s] = Σ mask · x over the interior of block s (float64)."""
     ti.loop_config(serialize=ti.static(serial()))
     for s in range(nb):
         acc = ti.cast(0.0, ti.f64)
@@ -227,7 +229,7 @@ def block_sum(x: nd, mask: nd, partial: nd, nb: ti.i32, B: ti.i32, n: ti.i32, g:
                 for k in range(B):
                     idx = cell(s, i, j, k, n, g)
                     acc += ti.cast(mask[idx], ti.f64) * ti.cast(x[idx], ti.f64)
-        partial[s] = acc
+        partial[base + s] = acc
 
 
 @ti.kernel

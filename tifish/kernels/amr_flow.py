@@ -256,9 +256,16 @@ def side_set(f: nd, faces: nd, store: nd):
 
 
 @ti.kernel
-def side_flux(f: nd, faces: nd, outward: nd, kinds: nd, out: ti.template()):
+def side_sums_zero(out: nd):
+    """out[0:3] = 0 (the sums `side_flux` adds to)."""
+    for a in ti.static(range(3)):
+        out[a] = 0.0
+
+
+@ti.kernel
+def side_flux(f: nd, faces: nd, outward: nd, kinds: nd, out: nd):
     """out[0] += inward flux through non-outflow rows, out[1] += outward flux through outflow
-    rows, out[2] += outflow rows (velocity × faces)."""
+    rows, out[2] += outflow rows (velocity × faces; out: float64 (3,))."""
     ti.loop_config(serialize=ti.static(serial()))
     for r in range(faces.shape[0]):
         v = outward[r] * f[faces[r]]
@@ -270,11 +277,15 @@ def side_flux(f: nd, faces: nd, outward: nd, kinds: nd, out: ti.template()):
 
 
 @ti.kernel
-def side_shift(f: nd, faces: nd, outward: nd, kinds: nd, store: nd, delta: float):
-    """Outflow rows: f and store += delta outwards."""
+def side_balance(f: nd, faces: nd, outward: nd, kinds: nd, store: nd, out: nd):
+    """Outflow rows: f and store += delta outwards, delta = (out[0] - out[1]) / out[2] (the
+    net inflow shared over the outflow faces, from `side_flux`; nothing if out[2] is 0).
+    Computed here, not on the host, so the step's boundary work replays as one graph; the
+    same float64 operations, then one rounding to the flow's precision, as before."""
     ti.loop_config(serialize=ti.static(serial()))
     for r in range(faces.shape[0]):
-        if kinds[r] == OUTFLOW:
+        if kinds[r] == OUTFLOW and out[2] > 0:
+            delta = ti.cast((out[0] - out[1]) / out[2], float)
             f[faces[r]] += outward[r] * delta
             store[r] = f[faces[r]]
 
