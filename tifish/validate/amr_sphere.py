@@ -12,7 +12,9 @@ acts on the finest level; the coarse levels see it through the composite project
 Metrics: ``cd_amr``, ``cd_uniform``, ``cd_rel_diff``; ``cell_ratio`` (uniform cells over the
 composite grid's active cells); ``time_ratio`` (uniform wall time per step over refined, the two
 stepped alternately in one process with the same dt and pressure tolerance, so the shared
-machine's load falls on both alike); ``max_div`` (max |∇·u| h_f / U over the composite grid
+machine's load falls on both alike; all steps: the first step's kernel loads count;
+``time_ratio_median``: the same from the median step after the first, with
+``first_step_amr_s`` and ``step_median_amr_s`` beside); ``max_div`` (max |∇·u| h_f / U over the composite grid
 after a projection to the precision's floor at the end; ``max_div_step``: what the run's own
 steps, at their tolerance, leave); ``cd_stress`` (the traction on a sphere 1.33 h_f outside
 the body, sampled on the finest level over the averaging window, as `sphere-re100-stress`
@@ -122,37 +124,39 @@ def refined_sphere(cfg: dict, steps: int | None = None, log_every: int = 0,
     sample_at = {int(round((t_start + (k + 1) * average / cfg["samples"]) / dt))
                  for k in range(cfg["samples"])}
     traction, its = [], 0
-    wall = beside_wall = 0.0
+    step_walls, beside_walls = [], []
     for n in range(1, steps + 1):
         ti.sync()
         t0 = time.perf_counter()
         flow.step(dt)
         ti.sync()
-        wall += time.perf_counter() - t0
+        step_walls.append(time.perf_counter() - t0)
         if beside is not None:
             t0 = time.perf_counter()
             beside(dt)
             ti.sync()
-            beside_wall += time.perf_counter() - t0
+            beside_walls.append(time.perf_counter() - t0)
         its += flow.last_iterations
         if n in sample_at:
             body.patch.gather()
             traction.append(surface_force(body.view(flow), surf)["force"][0] / q)
         if log_every and n % log_every == 0:
             print(f"t={flow.time:.3f} step={n}/{steps} cd={body.force[0] / q:.4f} "
-                  f"its={flow.last_iterations} wall={wall:.0f}s+{beside_wall:.0f}s",
+                  f"its={flow.last_iterations} wall={sum(step_walls):.0f}s+"
+                  f"{sum(beside_walls):.0f}s",
                   flush=True)
     max_div_step = flow.max_divergence() * h / _sphere.U
     flow.velocity_scale = None
     flow.tolerance = 1e-6 if dtype == ti.f32 else 1e-12
     flow.project(None)
     return {"cd": _sphere.window_cd(body, t_start, t_end),
-            "cd_stress": float(np.mean(traction)), "steps": steps, "wall_s": wall,
+            "cd_stress": float(np.mean(traction)), "steps": steps, "wall_s": sum(step_walls),
+            "step_walls": step_walls, "beside_walls": beside_walls,
             "max_div": flow.max_divergence() * h / _sphere.U, "max_div_step": max_div_step,
             "active_cells": int(sum(hier.active_cells_per_level())),
             "cells_per_level": hier.active_cells_per_level(), "iterations_per_step":
             its / steps, "slip": float(body.slip), "points": len(pos),
-            "beside_wall_s": beside_wall}
+            "beside_wall_s": sum(beside_walls)}
 
 
 def run(preset: str = "quick") -> dict:
@@ -181,7 +185,8 @@ def lockstep(cfg: dict, log_every: int = 0) -> tuple[dict, dict]:
     amr = refined_sphere(cfg, log_every=log_every, beside=solver.step)
     t_end = cfg["t_end"]
     uni = {"cd": _sphere.window_cd(body, t_end - cfg["average"], t_end),
-           "cells": grid.n_cells, "wall_s": amr["beside_wall_s"], "steps": amr["steps"]}
+           "cells": grid.n_cells, "wall_s": amr["beside_wall_s"], "steps": amr["steps"],
+           "step_walls": amr["beside_walls"]}
     return amr, uni
 
 
@@ -205,6 +210,14 @@ def evaluate(cfg: dict, amr: dict, uni: dict | None) -> dict:
                   "cell_ratio": uni["cells"] / amr["active_cells"],
                   "time_ratio": (uni["wall_s"] / uni["steps"]) / (amr["wall_s"] / amr["steps"]),
                   "wall_uniform_s": uni["wall_s"], "steps_uniform": uni["steps"]})
+        # the same runs per step: medians over the steps after the first (whose kernel
+        # loads, 5-7 s for the refined run here, are in time_ratio), so that the shared
+        # machine's spikes weigh as little as they can; reported beside time_ratio, which
+        # stays the verdict's
+        a, u = (float(np.median(r["step_walls"][1:])) for r in (amr, uni))
+        m.update({"step_median_amr_s": a, "step_median_uniform_s": u,
+                  "time_ratio_median": u / a, "first_step_amr_s": amr["step_walls"][0],
+                  "first_step_uniform_s": uni["step_walls"][0]})
         reference.update({"cd_rel_diff_max": cfg["tolerance"], "cell_ratio_min": 8,
                           "time_ratio_min": 4, "max_div_max": div_max,
                           "cd_stress_rel_max": 0.03})
