@@ -59,3 +59,28 @@ def test_recording_launches_nothing_and_compiled_sequences_are_closed():
         rec(None)
     rec.run()
     np.testing.assert_allclose(out.to_numpy(), 4.0 * np.arange(8.0))   # 2x, 4x, x + 3x
+
+
+def test_a_graph_of_the_same_structure_is_compiled_once_and_runs_on_its_own_arrays():
+    """Two recordings of the same launches on other arrays (and scalars) share one compiled
+    graph, and each replay gives what direct launches of its own arguments give."""
+    from tifish.amr.replay import Launches, Scalar
+    from tifish.kernels import amr as K
+
+    def record(x, y, out, a):
+        rec = Launches({"x": x})
+        rec(K.axpby, x, y, out, Scalar("a"), a)
+        return rec.compile()
+
+    arrays = [[ti.ndarray(ti.f64, shape=(6,)) for _ in range(3)] for _ in range(2)]
+    for k, (x, y, out) in enumerate(arrays):
+        x.from_numpy(np.arange(6.0) + k)
+        y.from_numpy(np.full(6, 10.0 * (k + 1)))
+    first = record(*arrays[0], 0.5)
+    second = record(*arrays[1], 0.25)
+    assert second.graph is first.graph
+    first.run(x=arrays[0][0], a=2.0)
+    second.run(x=arrays[1][0], a=3.0)
+    np.testing.assert_array_equal(arrays[0][2].to_numpy(), 2.0 * np.arange(6.0) + 0.5 * 10.0)
+    np.testing.assert_array_equal(arrays[1][2].to_numpy(),
+                                  3.0 * (np.arange(6.0) + 1) + 0.25 * 20.0)

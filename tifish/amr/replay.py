@@ -35,6 +35,10 @@ def _dispatch(builder, kernel, sym: list, compiled: dict, signature: tuple) -> N
     inner.dispatch(compiled[signature], _graph.flatten_args(sym))
 
 
+#: compiled graphs by structure, of the Taichi program under "program" (`Launches.compile`)
+_graphs: dict = {}
+
+
 class Scalar:
     """A scalar argument given at each run (by name), not fixed when recorded."""
 
@@ -78,18 +82,22 @@ class Launches:
         return syms[name]
 
     def compile(self) -> "Launches":
-        """Build the graph (the kernels compile as for a direct launch, once per type)."""
+        """Build the graph (the kernels compile as for a direct launch, once per type). A
+        graph of the same structure compiled before (the same kernels in the same order on
+        arguments of the same names, kinds and types: a regrid's new hierarchy of the same
+        shape, the two history slots of the momentum step) is taken instead: every argument
+        is given by name at each run, so only the values differ."""
         default_fp = ti.lang.impl.get_runtime().default_fp
         syms: dict = {}
-        builder = ti.graph.GraphBuilder()
-        compiled: dict = {}
+        dispatches, structure = [], []
         for kernel, args in self.calls:
             params = kernel._primal.arguments
-            sym, signature = [], [kernel]
+            sym, signature, named = [], [kernel], []
             for p, a in zip(params, args):
                 if isinstance(a, ti.Ndarray):
                     sym.append(self._array_arg(a, syms))
                     signature.append((a.dtype, len(a.shape)))
+                    named.append((sym[-1].name, a.dtype, len(a.shape)))
                     continue
                 dtype = default_fp if p.annotation is float else p.annotation
                 if isinstance(a, Scalar):           # an input of each run
@@ -103,14 +111,30 @@ class Launches:
                     self._values[name] = a
                     sym.append(ti.graph.Arg(ti.graph.ArgKind.SCALAR, name, dtype=dtype))
                 signature.append(dtype)
-            _dispatch(builder, kernel, sym, compiled, tuple(signature))
+                named.append((sym[-1].name, dtype))
+            dispatches.append((kernel, sym, tuple(signature)))
+            structure.append((id(kernel), tuple(named)))
         self.inputs &= set(syms)
         # the inputs are given at every run: the arrays they were recorded with are not kept
         self._values.update({k: v for k, v in self._arrays.items()
                              if k in syms and k not in self.inputs})
         self._arrays = {}
         self.calls = []                 # the graph holds what it needs
-        self.graph = builder.compile()
+        prog = ti.lang.impl.get_runtime().prog
+        if _graphs.get("program") is not prog:     # a new Taichi program: none is valid
+            _graphs.clear()
+            _graphs["program"] = prog
+        key = (tuple(structure), tuple(sorted(self.inputs)))
+        self.graph = _graphs.get(key)
+        if self.graph is None:
+            builder = ti.graph.GraphBuilder()
+            compiled: dict = {}
+            for kernel, sym, signature in dispatches:
+                _dispatch(builder, kernel, sym, compiled, signature)
+            self.graph = builder.compile()
+            if len(_graphs) > 4096:             # a bound, far above any run's count
+                _graphs.clear()
+            _graphs[key] = self.graph
         return self
 
     def run(self, **inputs) -> None:
