@@ -37,6 +37,11 @@ def _dispatch(builder, kernel, sym: list, compiled: dict, signature: tuple) -> N
 
 #: compiled graphs by structure, of the Taichi program under "program" (`Launches.compile`)
 _graphs: dict = {}
+#: the caches of earlier programs (a `tifish.init` with other arguments resets Taichi): kept,
+#: never freed, because freeing a graph after its program was reset crashes the process
+#: (a segmentation fault in tests/test_threads.py after tests/test_amr_flow.py); a few
+#: hundred small objects per reset
+_retired: list = []
 
 
 class Scalar:
@@ -122,6 +127,7 @@ class Launches:
         self.calls = []                 # the graph holds what it needs
         prog = ti.lang.impl.get_runtime().prog
         if _graphs.get("program") is not prog:     # a new Taichi program: none is valid
+            _retired.append(dict(_graphs))
             _graphs.clear()
             _graphs["program"] = prog
         key = (tuple(structure), tuple(sorted(self.inputs)))
