@@ -49,7 +49,9 @@ PRESETS = {
              "uniform": True, "tolerance": 0.01},
     "fine": {"d_over_h": 24, "levels": 3, "upstream": 6.0, "downstream": 10.0,
              "lateral": 16.0, "t_end": 20.0, "average": 3.0, "samples": 6,
-             "boxes": [((-3.0, -3.0, -3.0), (9.0, 3.0, 3.0)),
+             # level 1 to 7 D downstream: at 9 D its blocks (2.7 D at level 0) reached the
+             # outflow side, which a refined level may not touch yet
+             "boxes": [((-3.0, -3.0, -3.0), (7.0, 3.0, 3.0)),
                        ((-1.5, -1.5, -1.5), (4.5, 1.5, 1.5)),
                        ((-0.8, -0.8, -0.8), (2.5, 0.8, 0.8))],
              "uniform": False, "tolerance": 0.01},
