@@ -65,7 +65,8 @@ def info(file: str, as_json: bool) -> None:
 
 @main.command()
 @click.argument("case")
-@click.option("--preset", type=click.Choice(["quick", "full"]), default="quick", show_default=True)
+@click.option("--preset", type=click.Choice(["quick", "full", "fine"]), default="quick", show_default=True,
+              help="fine: a case's finer reference run, where it has one (amr-sphere).")
 @click.option("--json", "as_json", is_flag=True, help="Print exactly one JSON object.")
 @_device_options(None)
 def validate(case: str, preset: str, as_json: bool, arch: str | None, precision: str | None) -> None:
