@@ -312,22 +312,19 @@ class AMRFlow:
     def max_divergence(self) -> float:
         """max |∇·u| (1/s) over the composite grid's cells."""
         self.divergence(self.div)
-        out = 0.0
+        P = self.poisson
         for l, (lay, o) in enumerate(zip(self.hier.levels, self.div)):
-            part = self.poisson._partial[l]
-            KF.block_max_abs(o, self.poisson.masks[l], part, lay.n_blocks, lay.block, lay.n,
-                             lay.ghost)
-            out = max(out, float(np.max(device.download(part)[:lay.n_blocks])))
-        return out
+            KF.block_max_abs(o, P.masks[l], P._sums, lay.n_blocks, lay.block, lay.n,
+                             lay.ghost, P.sums_base(l))
+        return P.sums_max()
 
     def max_speed_sum(self) -> float:
         """max over every level's cells of Σ_a max(|u_a| on the cell's two a-faces), m/s."""
-        out = 0.0
+        P = self.poisson
         for l, (lf, lay) in enumerate(zip(self.levels, self.hier.levels)):
-            part = self.poisson._partial[l]
-            KF.block_speed_sum(*lf.u, part, lf.lay, lay.n_blocks, lay.block, lay.ghost)
-            out = max(out, float(np.max(device.download(part)[:lay.n_blocks])))
-        return out
+            KF.block_speed_sum(*lf.u, P._sums, lf.lay, lay.n_blocks, lay.block, lay.ghost,
+                               P.sums_base(l))
+        return P.sums_max()
 
     def cfl_dt(self, cfl: float = 0.3) -> float:
         """Largest stable step (s) at Courant number ``cfl`` on the finest cells

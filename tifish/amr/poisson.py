@@ -100,8 +100,8 @@ class CompositePoisson:
             self.bottom_ghosts = device.DeviceGhosts(build_ghost_table(bottom, None, 1,
                                                                        "face"),
                                                      dtype, split=False)
-        self._partial = [ti.ndarray(ti.f64, shape=(max(x.n_blocks, 1),)) for x in lv]
-        # the solver's reductions: every level's per-block sums in one array (one download)
+        # reductions (the solver's sums, the flow's maxima): every level's per-block values
+        # in one array, level l's from `sums_base(l)`, so one download reads them all
         self._sums_base = np.concatenate([[0], np.cumsum([x.n_blocks for x in lv])])
         self._sums = ti.ndarray(ti.f64, shape=(max(int(self._sums_base[-1]), 1),))
         self.last_iterations = 0
@@ -144,6 +144,14 @@ class CompositePoisson:
     def new_vector(self) -> list:
         """Zeroed arrays, one per refinement level."""
         return [device.level_array(lay, self.dtype) for lay in self.hier.levels]
+
+    def sums_base(self, l: int) -> int:
+        """Level l's first entry in the per-block reduction array ``_sums``."""
+        return int(self._sums_base[l])
+
+    def sums_max(self) -> float:
+        """The largest per-block value a reduction left in ``_sums`` (values ≥ 0)."""
+        return float(np.max(device.download(self._sums)[:self._sums_base[-1]], initial=0.0))
 
     def _partial_sum(self) -> float:
         """Σ over the levels of the per-block sums a sequence left in ``_sums``, × h³."""

@@ -35,13 +35,19 @@ def _dispatch(builder, kernel, sym: list, compiled: dict, signature: tuple) -> N
     inner.dispatch(compiled[signature], _graph.flatten_args(sym))
 
 
-#: compiled graphs by structure, of the Taichi program under "program" (`Launches.compile`)
-_graphs: dict = {}
-#: the caches of earlier programs (a `tifish.init` with other arguments resets Taichi): kept,
-#: never freed, because freeing a graph after its program was reset crashes the process
-#: (a segmentation fault in tests/test_threads.py after tests/test_amr_flow.py); a few
+#: compiled graphs by structure (`Launches.compile`), per Taichi program: the current one's
+#: last. Earlier programs' graphs (a `tifish.init` with other arguments resets Taichi) are
+#: kept, never freed: freeing a graph after its program was reset crashes the process (a
+#: segmentation fault in tests/test_threads.py after tests/test_amr_flow.py); a few
 #: hundred small objects per reset
-_retired: list = []
+_graphs: list[tuple[object, dict]] = []
+
+
+def _program_graphs() -> dict:
+    prog = ti.lang.impl.get_runtime().prog
+    if not _graphs or _graphs[-1][0] is not prog:
+        _graphs.append((prog, {}))
+    return _graphs[-1][1]
 
 
 class Scalar:
@@ -125,22 +131,15 @@ class Launches:
                              if k in syms and k not in self.inputs})
         self._arrays = {}
         self.calls = []                 # the graph holds what it needs
-        prog = ti.lang.impl.get_runtime().prog
-        if _graphs.get("program") is not prog:     # a new Taichi program: none is valid
-            _retired.append(dict(_graphs))
-            _graphs.clear()
-            _graphs["program"] = prog
+        graphs = _program_graphs()
         key = (tuple(structure), tuple(sorted(self.inputs)))
-        self.graph = _graphs.get(key)
+        self.graph = graphs.get(key)
         if self.graph is None:
             builder = ti.graph.GraphBuilder()
             compiled: dict = {}
             for kernel, sym, signature in dispatches:
                 _dispatch(builder, kernel, sym, compiled, signature)
-            self.graph = builder.compile()
-            if len(_graphs) > 4096:             # a bound, far above any run's count
-                _graphs.clear()
-            _graphs[key] = self.graph
+            self.graph = graphs[key] = builder.compile()
         return self
 
     def run(self, **inputs) -> None:

@@ -39,7 +39,7 @@ def _levels(P):
 
 def _sums(P, l: int) -> tuple:
     """The per-block sums' array and level l's first entry in it."""
-    return P._sums, int(P._sums_base[l])
+    return P._sums, P.sums_base(l)
 
 
 def dot(P, launch, x: list, y: list) -> None:

@@ -58,7 +58,7 @@ class SideFaces:
                 "outward": device.real_array(cat["outward"], dtype),
                 "store": device.real_array(cat["store"], dtype)})
         self.has_outflow = OUTFLOW in tuple(sides)
-
+        self.empty = all(t is None for t in self.rows)     # a periodic box: no sides
         self._sums = ti.ndarray(ti.f64, shape=(3,))     # `side_flux`'s sums
 
     #: replay the launches from compiled graphs (`tifish.amr.replay`), as the solver does:
@@ -74,13 +74,13 @@ class SideFaces:
 
     def outflow_update(self, u: list, courant: float) -> None:
         """Convective outflow values from the current (old) velocity, before it changes."""
-        if self.has_outflow:      # (an outflow side has rows)
+        if self.has_outflow:
             self._run("outflow", _outflow, u, courant=courant)
 
     def apply(self, u: list, balance: bool = True) -> None:
         """Set every boundary face; with ``balance``, shift the outflow faces so the net
         volume flux through the box is zero."""
-        if all(t is None for t in self.rows):         # a periodic box: no sides
+        if self.empty:
             return
         balance = bool(balance and self.has_outflow)
         self._run(("apply", balance), partial(_apply, balance=balance), u)

@@ -221,8 +221,8 @@ AB2_UPDATE = (ab2_update_x, ab2_update_y, ab2_update_z)
 
 @ti.kernel
 def block_max_abs(x: nd, mask: nd, partial: nd, nb: ti.i32, B: ti.i32, n: ti.i32,
-                  g: ti.i32):
-    """partial[s] = max |x| over the interior cells of block s where mask ≠ 0."""
+                  g: ti.i32, base: ti.i32):
+    """partial[base + s] = max |x| over the interior cells of block s where mask ≠ 0."""
     ti.loop_config(serialize=ti.static(serial()))
     for s in range(nb):
         m = ti.cast(0.0, ti.f64)
@@ -230,7 +230,7 @@ def block_max_abs(x: nd, mask: nd, partial: nd, nb: ti.i32, B: ti.i32, n: ti.i32
             idx = ((s * n + i + g) * n + j + g) * n + k + g
             if mask[idx] != 0:
                 m = ti.max(m, ti.abs(ti.cast(x[idx], ti.f64)))
-        partial[s] = m
+        partial[base + s] = m
 
 
 # --- the box's non-periodic sides (level 0): one row per boundary face ---------------------
@@ -292,8 +292,8 @@ def side_balance(f: nd, faces: nd, outward: nd, kinds: nd, store: nd, out: nd):
 
 @ti.kernel
 def block_speed_sum(u0: nd, u1: nd, u2: nd, partial: nd, lay: nd, nb: ti.i32, B: ti.i32,
-                    g: ti.i32):
-    """partial[s] = max over block s's interior cells of Σ_a max(|u_a| on the cell's two
+                    g: ti.i32, base: ti.i32):
+    """partial[base + s] = max over block s's interior cells of Σ_a max(|u_a| on the cell's two
     a-faces) (m/s, the CFL speed of `tifish.kernels.reduce.max_speed_sum`)."""
     s0, s1, s2 = strides(lay, 1), strides(lay, 2), strides(lay, 3)
     ti.loop_config(serialize=ti.static(serial()))
@@ -308,7 +308,7 @@ def block_speed_sum(u0: nd, u1: nd, u2: nd, partial: nd, lay: nd, nb: ti.i32, B:
                          + ti.max(ti.abs(u1[f1]), ti.abs(u1[f1 + s1[2]]))
                          + ti.max(ti.abs(u2[f2]), ti.abs(u2[f2 + 1])))
                     m = ti.max(m, ti.cast(v, ti.f64))
-        partial[s] = m
+        partial[base + s] = m
 
 
 # --- momentum refluxing at coarse-fine boundaries (`tifish.amr.momentum_flux`) -------------
