@@ -9,6 +9,8 @@ import taichi as ti
 
 import tifish
 from tifish.validate.amr_tgv import exact
+from tifish.amr import device
+from tifish.kernels import amr_tag as KT
 from tifish.amr.adapt import Adaptive, holds, regrid_interval, tagged_cells
 from tifish.amr.flow import AMRFlow
 from tifish.amr.hierarchy import Hierarchy
@@ -35,8 +37,6 @@ def _flow(n0):
 
 
 def _vorticity_error(f, l):
-    from tifish.amr import device
-    from tifish.kernels import amr_tag as KT
     lay, lf = f.hier.levels[l], f.levels[l]
     w = device.level_array(lay, ti.f64)
     KT.cell_vorticity(*lf.u, w, lf.lay, lay.n_blocks, lay.block, lay.ghost, 1.0 / lay.h)
@@ -68,6 +68,12 @@ def test_tagged_cells_are_those_above_the_threshold():
     never = {tuple(g) for g in G[w < 0.9]}
     assert sure <= got and not (got & never)
     assert len(tagged_cells(f, (np.inf,))[0]) == 0
+    # the same cells in the same order as a mask over every interior cell's flat index
+    lf = f.levels[0]
+    full = device.level_array(lay, ti.f64)
+    KT.cell_vorticity(*lf.u, full, lf.lay, lay.n_blocks, lay.block, lay.ghost, 1.0 / lay.h)
+    flat, G = lay.interior_cells()
+    assert np.array_equal(tags[0], G[full.to_numpy()[flat] > 1.0])
 
 
 def test_the_regrid_interval_bounds_the_travel_by_the_buffer():
@@ -110,8 +116,53 @@ def test_a_moving_cloud_stays_on_the_finest_level_through_regrids():
     assert rebuilt >= 2
     assert holds(f.hier.finest, f.hier.finest)
     # rebuilds onto hierarchies planned ahead (their tables built meanwhile) happened, and
-    # the points stayed on the finest level through them (above)
+    # plans that kept the blocks for half an interval when they held no more; the points
+    # stayed on the finest level through both (above)
     assert sum(h["ahead"] for h in a.history) >= 1, a.history
+    assert any(h["deferred"] for h in a.history), a.history
+
+
+def test_a_rebuild_onto_the_plan_ahead_takes_the_box_look_ups_prepared_with_it(monkeypatch):
+    """The body's box moves onto the rebuilt hierarchy with the look-ups the worker built
+    beside its tables (they were once dropped before the box was bound, and built again
+    on the regrid's thread: 0.2 s of each rebuild at ℓ/128)."""
+    from tifish.amr import host_pool
+    from tifish.amr.patch import FinestPatch, box_face_slots
+    from tifish.flow.boundary import Boundary
+
+    L = 2 * math.pi
+    hier = Hierarchy.from_boxes((32, 32, 32), L / 32, [((2.0,) * 3, (3.0,) * 3)],
+                                refine_ratio=2, periodic=(False,) * 3)
+    f = AMRFlow(hier, ti.f64, 1.0, 0.01, boundary=Boundary.closed_box())
+    speed = np.array([0.6, 0.3, 0.0])
+
+    def points(t):
+        return np.array([2.0, 2.0, 3.0]) + np.array([[-0.3, 0.0, 0.0], [0.3, 0.3, 0.3]]) \
+            + speed * t
+    a = Adaptive(TagRule((np.inf,), body_pad=4, buffer=4), points, float(np.linalg.norm(speed)),
+                 max_interval=10)
+    h = hier.finest.h
+    lo = np.floor((points(0.0).min(0) - hier.origin) / h).astype(np.int64) - 6
+    patch = FinestPatch(f, lo=lo, hi=lo + 24)
+    taken = []
+    submit = host_pool.submit
+
+    def watched(fn, *args):
+        if fn is box_face_slots:
+            taken.append(host_pool.job_key(fn, args) in host_pool._prepared)
+        return submit(fn, *args)
+    monkeypatch.setattr(host_pool, "submit", watched)
+    dt = 0.02
+    for _ in range(150):
+        if a.due(f):
+            before = len(taken)
+            f = a.regrid(f, dt, patch)
+            if a.history[-1]["ahead"]:
+                assert taken[before:] == [True] * 3, a.history[-1]
+        f.time += dt
+        f.step_count += 1
+    assert sum(h["ahead"] for h in a.history) >= 1, a.history
+    assert patch.holds(points(f.time), a.margin)
 
 
 def test_the_body_is_never_asked_for_after_the_motions_end():
@@ -124,5 +175,40 @@ def test_the_body_is_never_asked_for_after_the_motions_end():
         return np.zeros((1, 3)) + t
 
     a = Adaptive(TagRule((np.inf,)), points, 1.0, t_end=1.0)
-    pts = a.swept_points(0.9, 1.3, 0.01)
-    assert max(asked) == 1.0 and len(pts) == len(asked)
+    hier = Hierarchy.from_boxes((16, 16, 16), 0.02, [((0.1,) * 3, (0.2,) * 3)],
+                                refine_ratio=2, periodic=(False,) * 3)
+    corners, _ = a.swept(hier, 0.9, 1.3)
+    assert max(asked) == 1.0 and len(corners) == 2 * len(asked)
+
+
+def test_the_reduced_sweep_plans_and_places_the_box_as_every_point_does():
+    """`Adaptive.swept`'s corners and cube centres give the tagging and the box tests the
+    answers all the swept points give (a brute-force comparison)."""
+    from tifish.amr.patch import FinestPatch
+    from tifish.amr.tagging import adapted_hierarchy
+    from tifish.flow.boundary import Boundary
+
+    L = 2 * math.pi
+    hier = Hierarchy.from_boxes((32, 32, 32), L / 32, [((2.0,) * 3, (3.5,) * 3)],
+                                refine_ratio=2, periodic=(False,) * 3)
+    f = AMRFlow(hier, ti.f64, 1.0, 0.01, boundary=Boundary.closed_box())
+    rng = np.random.default_rng(5)
+    cloud = rng.normal(0.0, 0.25, (300, 3))
+
+    def points(t):
+        return (np.array([2.6, 2.7, 2.8]) + cloud * (1.0 + 0.3 * t)
+                + np.array([0.5, 0.2, 0.0]) * t)
+    a = Adaptive(TagRule((np.inf,), body_pad=4, buffer=4), points, 0.9, max_interval=10)
+    times = a.sample_times(0.0, 0.6, hier.finest.h)
+    every = np.concatenate([points(t) for t in times])
+    corners, cubes = a.swept(hier, 0.0, 0.6)
+    rule = TagRule((np.inf,), body_pad=4, buffer=4)
+    got = adapted_hierarchy(hier, [np.zeros((0, 3), dtype=np.int64)], cubes, rule)
+    want = adapted_hierarchy(hier, [np.zeros((0, 3), dtype=np.int64)], every, rule)
+    assert got.signature() == want.signature()
+    lo = a.patch_lo(f, every, (40, 40, 40))
+    assert np.array_equal(a.patch_lo(f, corners, (40, 40, 40)), lo)
+    patch = FinestPatch(f, lo=lo, hi=lo + 40)
+    held = [patch.holds(every, margin) for margin in range(0, 20)]
+    assert True in held and False in held      # both answers are asked for
+    assert [patch.holds(corners, margin) for margin in range(0, 20)] == held

@@ -6,7 +6,7 @@ import time
 import numpy as np
 import pytest
 
-from tifish.amr.table_worker import Stored, TableWorker
+from tifish.amr.table_worker import ALIGN, Stored, TableWorker, read_result, write_result
 
 
 def _noisy(n):
@@ -42,6 +42,27 @@ def test_answers_come_back_as_files_read_once(worker):
     assert np.array_equal(values[1].load(), np.arange(5) * 2)
 
 
+def test_a_result_file_gives_back_its_arrays_as_aligned_writable_views(tmp_path):
+    rng = np.random.default_rng(3)
+    value = {"rows": rng.integers(0, 99, 1001).astype(np.int32), "empty": np.zeros(0),
+             "weights": [rng.random((7, 3)), rng.random(5)[::2]],     # the last not contiguous
+             "n": 17, "name": "level 2"}
+    path = tmp_path / "r.bin"
+    with open(path, "wb") as f:
+        write_result(f, value)
+    data = bytearray(path.read_bytes())
+    back = read_result(memoryview(data))
+    assert back["n"] == 17 and back["name"] == "level 2"
+    for a, b in [(value["rows"], back["rows"]), (value["empty"], back["empty"]),
+                 *zip(value["weights"], back["weights"])]:
+        assert a.dtype == b.dtype and np.array_equal(a, b)
+    # the contiguous arrays view the file's bytes (no copy), each at an aligned offset
+    base = np.frombuffer(data, np.uint8).ctypes.data
+    for b in (back["rows"], back["weights"][0]):
+        assert (b.ctypes.data - base) % ALIGN == 0 and base <= b.ctypes.data < base + len(data)
+        b[0] = b[0]                 # writable: a consumer may change its copy in place
+
+
 def test_a_failing_job_raises_its_error_in_the_caller(worker):
     with pytest.raises(ValueError, match="nesting violated"):
         worker.submit(_fails).result(timeout=60)
@@ -72,6 +93,13 @@ def test_host_pool_prepares_on_threads_when_the_worker_is_gone(monkeypatch):
     assert host_pool._no_process
     assert np.array_equal(host_pool.submit(_noisy, 6).result(), np.arange(6) * 2)
     assert host_pool.prepared() == 0
+    # nothing left in the worker's directory: markers consumed, unread answers removed
+    where = host_pool._process.dir
+    for _ in range(300):
+        if not os.listdir(where):
+            break
+        time.sleep(0.01)
+    assert os.listdir(where) == []
 
 
 def test_a_prepared_job_that_failed_runs_again_in_the_caller(monkeypatch):

@@ -102,6 +102,18 @@ def real_array(a: np.ndarray, dtype):
     return _filled_from(a.astype(np.float32 if dtype == ti.f32 else np.float64), dtype)
 
 
+def scratch(size: int, dtype):
+    """A ``dtype`` ndarray of ``size`` values, not initialised: for a kernel that writes
+    every value the caller reads."""
+    global _unfilled_ok
+    if _unfilled_ok:
+        try:
+            return _Unfilled(dtype, (max(int(size), 1),))
+        except (AttributeError, TypeError):   # another Taichi: its public constructor
+            _unfilled_ok = False
+    return zeros(size, dtype)
+
+
 def zeros(size: int, dtype):
     """A zeroed ``dtype`` ndarray of ``size`` values (`ti.ndarray` zero-fills its memory
     on the device at creation: no host copy, no second fill)."""

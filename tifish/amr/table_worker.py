@@ -5,7 +5,8 @@ the parent's main module again, and a user's script without a ``__main__`` guard
 its whole simulation a second time there. This worker is ``python -m
 tifish.amr.table_worker DIR`` with the parent's module path: it reads pickled jobs
 ``(id, function, arguments)`` from its stdin, runs them one after the other, writes each
-result to a file in DIR (in memory, /dev/shm, where there is one) and answers ``(id, ok,
+result to a file in DIR (in memory, /dev/shm, where there is one; `write_result`: its
+arrays' data out of band, so the parent maps them instead of copying) and answers ``(id, ok,
 Stored(path) or exception)`` on its stdout. It stops when its stdin closes (the parent
 ended). NumPy only: no job calls Taichi.
 
@@ -17,10 +18,12 @@ the regrid takes its tables (`Stored.load`, a few tenths of a second).
 from __future__ import annotations
 
 import atexit
+import mmap
 import os
 import pickle
 import queue
 import shutil
+import struct
 import subprocess
 import sys
 import tempfile
@@ -35,11 +38,13 @@ class Stored:
         self.path = path
 
     def load(self):
-        """The result (the file is removed)."""
+        """The result (the file is removed). Its arrays are views of the file mapped into
+        memory (copy on write), not copies: unpickling a regrid's tables into fresh memory
+        was 0.15 s of each rebuild at ℓ/128, most of it the kernel's page faults."""
         with open(self.path, "rb") as f:
-            value = pickle.load(f)
+            mapped = mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_COPY)
         self.discard()
-        return value
+        return read_result(memoryview(mapped))
 
     def discard(self) -> None:
         """Remove the file, on a thread of its own: freeing a regrid's 500 MB of files in
@@ -165,6 +170,39 @@ class TableWorker:
                 fut.set_exception(RuntimeError(self.failed))
 
 
+#: alignment of each array's data in a result file (a cache line)
+ALIGN = 64
+
+
+def write_result(f, value) -> None:
+    """Write ``value`` to binary file ``f``: the lengths of its pickle (protocol 5, its
+    contiguous arrays' data out of band) and of each array buffer (n + 1 little-endian
+    uint64, led by n), the pickle, then the buffers, each at an `ALIGN`-byte offset."""
+    buffers: list[pickle.PickleBuffer] = []
+    head = pickle.dumps(value, protocol=5, buffer_callback=buffers.append)
+    raws = [b.raw() for b in buffers]
+    sizes = [len(head)] + [r.nbytes for r in raws]
+    f.write(struct.pack(f"<Q{len(sizes)}Q", len(raws), *sizes))
+    pos = 8 * (len(sizes) + 1)
+    for chunk in [head] + raws:
+        pad = -pos % ALIGN
+        f.write(b"\0" * pad)
+        f.write(chunk)
+        pos += pad + len(chunk)
+
+
+def read_result(data: memoryview):
+    """The value `write_result` wrote, from its bytes ``data``; its arrays view ``data``."""
+    (n,) = struct.unpack_from("<Q", data, 0)
+    sizes = struct.unpack_from(f"<{n + 1}Q", data, 8)
+    pos, chunks = 8 * (n + 2), []
+    for size in sizes:
+        pos += -pos % ALIGN
+        chunks.append(data[pos:pos + size])
+        pos += size
+    return pickle.loads(chunks[0], buffers=chunks[1:])
+
+
 def _serve(where: str) -> None:
     """Answer jobs until the parent is gone (its pipe closed, or this process re-parented),
     then remove the directory: files written after the parent's own clean-up at its exit
@@ -200,7 +238,7 @@ def _answer(where: str, job: int, fn, args) -> tuple:
     try:
         path = os.path.join(where, f"{job}.pickle")
         with open(path + ".part", "wb") as f:
-            pickle.dump(fn(*args), f, protocol=pickle.HIGHEST_PROTOCOL)
+            write_result(f, fn(*args))
         os.replace(path + ".part", path)
         return job, True, Stored(path)
     except Exception as e:

@@ -81,6 +81,15 @@ def inside(blocks: np.ndarray, counts: np.ndarray, periodic) -> tuple[np.ndarray
     return b, keep
 
 
+def body_cubes(points: np.ndarray, origin: np.ndarray, h: float, block: int) -> np.ndarray:
+    """The centres (m, 3) m of the cubes of block/2 cells (spacing h) that hold
+    ``points`` (P, 3) m: `body_blocks` of them is `body_blocks` of the points."""
+    s = (np.asarray(points, dtype=np.float64).reshape(-1, 3) - origin) / h
+    q = max(block // 2, 1)
+    cube = unique_rows(np.floor_divide(np.floor(s).astype(np.int64), q))
+    return np.asarray(origin) + (cube * q + 0.5 * q) * h
+
+
 def body_blocks(points: np.ndarray, origin: np.ndarray, h: float, block: int, pad: int,
                 counts: np.ndarray, periodic) -> np.ndarray:
     """Blocks of the finest level (spacing h) holding every cell within ``pad`` cells of
