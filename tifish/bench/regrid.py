@@ -21,6 +21,13 @@ ahead and its tables built in a worker process while the old one steps
 the body's box 0.013; 0.0941 and 0.0939 on two commits before; 6 rebuilds, 5 of them onto a
 hierarchy planned ahead at 1.2-1.6 s each, the first cold at 3-4 s; 0.42-0.44 s per step,
 136-143 s).
+The steps then got 12-20 % cheaper and the same rebuilds read 0.108 (0.103-0.106 in runs
+alternated with the next figures). With the worker's tables mapped from its files instead of
+unpickled, the plans reading each sample's bounding-box corners and cube centres instead of
+every swept point, the body's box taking the look-ups prepared with the hierarchy ahead
+(they had been dropped before the box was bound) and rebuilds deferred by half an interval
+where the blocks allow: **0.0928 and 0.0924** (plans 0.019, rebuild 0.069, the body's box
+0.005; 6 rebuilds in 35 plans, 0.33-0.35 s per step).
 The quick variant checks the plumbing (ℓ/64 rebuilds rarely in 2 ms: 0 rebuilds, 4 plans,
 share 0.004, 130 s).
 """
