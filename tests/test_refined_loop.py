@@ -59,6 +59,27 @@ def test_a_refined_level_that_reaches_the_walls_is_refused():
         _runs_small_margin()
 
 
+def test_the_block_size_is_a_setting_and_a_bad_one_is_refused_in_one_line():
+    from tifish.body.kinematics import BodyKinematics
+    from tifish.errors import InputError
+    from tifish.run.config import load_preset
+    from tifish.run.refined_loop import motion_hierarchy
+    from tifish.synth.steady import steady_swimmer
+
+    kin = BodyKinematics(steady_swimmer(cycles=0.5, stations=41))
+    common = dict(levels=2, refine_ratio=2, cells_per_length=40.0, margin=1.0)
+    for block in (8, 16):
+        cfg = load_preset("ci", None, block=block, **common)
+        hier, _ = motion_hierarchy(kin, cfg, 0.0, 0.001)
+        assert all(lay.block == block for lay in hier.levels[1:])     # level 0 has its own
+    for bad in (7, 2, 128, 8.0, True):
+        with pytest.raises(InputError, match=r"\[simulation\]\.block"):
+            load_preset("ci", None, block=bad, **common)
+    cfg = load_preset("ci", None, block=12, **common)   # allowed; 128 × 96 × 96 cells: no
+    with pytest.raises(InputError, match=r"not whole blocks of 12"):
+        motion_hierarchy(kin, cfg, 0.0, 0.001)
+
+
 def _runs_small_margin():
     from tifish.body.kinematics import BodyKinematics
     from tifish.run.config import load_preset

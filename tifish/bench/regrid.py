@@ -54,7 +54,9 @@ def _sequence():
                                curvature=seq.curvature[keep])
 
 
-def run(quick: bool = False) -> dict:
+def run(quick: bool = False, block: int | None = None) -> dict:
+    """The figures of the module docstring; ``block``: the hierarchy's block size (the
+    preset's 8 by default; `tifish.run.config.Preset.block`)."""
     from tifish.body.kinematics import BodyKinematics
     from tifish.run import runtime
     from tifish.run.adaptive_loop import AdaptiveFlowRun
@@ -64,6 +66,8 @@ def run(quick: bool = False) -> dict:
         runtime.init(quiet=True)
     over = (dict(cells_per_length=64.0, levels=2, vorticity_thresholds=(25.0,), duration=0.002)
             if quick else dict(duration=0.004))
+    if block is not None:
+        over["block"] = int(block)
     run_ = AdaptiveFlowRun(BodyKinematics(_sequence()), load_preset("refined", **over))
     run_.advance_to_next_output()            # the first hierarchy, built before any step
     adapt = run_.adapt
@@ -82,4 +86,5 @@ def run(quick: bool = False) -> dict:
             "rebuilds": adapt.regrids - rebuilds0, "plans": len(adapt.history) - plans0,
             "steps": steps, "s_per_step": wall / max(steps, 1), "wall_s": wall,
             "mean_cells_per_level": np.mean(cells, axis=0).round().astype(int).tolist(),
-            "cells_per_length": run_.cfg.cells_per_length, "levels": run_.cfg.levels}
+            "cells_per_length": run_.cfg.cells_per_length, "levels": run_.cfg.levels,
+            "block": run_.cfg.block}

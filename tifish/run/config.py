@@ -50,6 +50,9 @@ class Preset:
     ``flow/forcing_energy``, ``flow/projection_energy``, cumulative J), which splits the
     power balance into the resolved viscous dissipation and the scheme's own; four more
     energy sums per step.
+    block: cells per side of a refined level's blocks (levels > 1; even, 4 to 64). 8 by
+    default: 16 costs about 0.75 × as much per active cell, but on the larva's tagged region
+    it holds 1.6 × the finest cells and its step is slower (README, "Block size").
     """
 
     name: str
@@ -73,6 +76,7 @@ class Preset:
     checkpoint_every: float = 120.0
     duration: float | None = None
     energy_budget: bool = False
+    block: int = 8
 
     def cell_size(self, length: float) -> float:
         """Finest cell size h (m) for a body of length ``length`` (m)."""
@@ -119,6 +123,11 @@ def load_preset(name: str, config_path: str | os.PathLike | None = None, **overr
     for key, value in list(changes.items()):
         if key == "vorticity_thresholds":
             changes[key] = tuple(float(x) for x in value)
+        elif key == "block":
+            if (not isinstance(value, int) or isinstance(value, bool) or value % 2
+                    or not 4 <= value <= 64):
+                raise InputError("config", "[simulation].block",
+                                 f"must be an even whole number from 4 to 64, got {value!r}")
         elif fields[key].type in ("float", "float | None") and value is not None:
             if not isinstance(value, (int, float)) or isinstance(value, bool):
                 raise InputError("config", f"[simulation].{key}", f"must be a number, got {value!r}")

@@ -34,17 +34,22 @@ FINEST_PAD = 6
 STRESS_STENCIL = 4
 
 
-def motion_hierarchy(kin, cfg, t_start: float, t_end: float, block: int = 8,
+def motion_hierarchy(kin, cfg, t_start: float, t_end: float,
                      span: tuple[float, float] | None = None):
     """(Hierarchy, level-0 Domain) for the preset ``cfg`` (levels, refine_ratio, finest cell,
-    margin): level 0 over the body's motion from t_start to t_end (s), the finer levels over
-    the box it sweeps in ``span`` (default the same times)."""
+    margin, block): level 0 over the body's motion from t_start to t_end (s), the finer
+    levels over the box it sweeps in ``span`` (default the same times)."""
     from tifish.amr.hierarchy import Hierarchy
 
-    r, n_levels = int(cfg.refine_ratio), int(cfg.levels)
+    r, n_levels, block = int(cfg.refine_ratio), int(cfg.levels), int(cfg.block)
     h_f = cfg.cell_size(kin.length)
     h0 = h_f * r ** (n_levels - 1)
     dom = motion_domain(kin, h0, cfg.margin * kin.length, t_end)
+    if n_levels > 1 and any(n * r % block for n in dom.shape):
+        raise InputError("config", "[simulation].block",
+                         f"level 1's {tuple(n * r for n in dom.shape)} cells are not whole "
+                         f"blocks of {block}: choose a block that divides them (8 always "
+                         "does)")
     lo, hi = swept_box(kin, *(span or (t_start, t_end)))
     boxes, h = [], h_f
     lo, hi = lo - FINEST_PAD * h_f, hi + FINEST_PAD * h_f
