@@ -118,7 +118,6 @@ def _momentum_rhs(f: ti.template(), g1: ti.template(), g2: ti.template(), H: ti.
     """H = -∇·(u u_c) + ν∇²u_c (m/s²) on the own faces of component c; f = u_c, g1 and g2
     the components c+1 and c+2 (mod 3). The same discretisation as the uniform solver's
     `advection.rhs_at`: central advecting velocities, QUICK face values."""
-    ec = ti.static([1 if d == c else 0 for d in range(3)])
     # the strides, read once (ndarray reads inside the loop are not hoisted); the k stride
     # is 1 (`face_strides`), a constant, so the inner loop compiles with known offsets
     sf = strides(lay, 1 + c)
