@@ -159,11 +159,10 @@ class Adaptive:
     def plan(self, flow, dt: float, reach: int = 1, survey: tuple | None = None,
              steps: int | None = None):
         """(hierarchy, the body's swept points (each sample's bounding-box corners: `swept`),
-        steps to the next regrid) for the next
-        ``reach`` intervals: the body's positions that far ahead, vorticity buffers that
-        many times wider. survey: `survey`'s result, if already taken of this flow. steps:
-        the body's positions only that many steps ahead (fewer than an interval: the
-        vorticity buffer of one interval holds them)."""
+        steps to the next regrid) for the next ``reach`` intervals: the body's positions
+        that far ahead, vorticity buffers that many times wider. survey: `survey`'s result,
+        if already taken of this flow. steps: the body's positions only that many steps
+        ahead (fewer than an interval: the vorticity buffer of one interval holds them)."""
         tags, n = survey if survey is not None else self.survey(flow, dt)
         ahead = reach * (n + 1) if steps is None else steps + 1
         corners, cubes = self.swept(flow.hier, flow.time, flow.time + ahead * dt)
@@ -238,8 +237,8 @@ class Adaptive:
         self.regrids += int(changed)
         self.wall += time.perf_counter() - t0
         self.history.append({"step": flow.step_count, "time": flow.time, "changed": changed,
-                             "deferred": deferred, "ahead": used_ahead, "prepared": self.ahead is not None,
-                             "unfinished": waiting,
+                             "deferred": deferred, "ahead": used_ahead,
+                             "prepared": self.ahead is not None, "unfinished": waiting,
                              "interval": n, "cells": new.hier.active_cells_per_level()})
         return new
 

@@ -81,12 +81,18 @@ def inside(blocks: np.ndarray, counts: np.ndarray, periodic) -> tuple[np.ndarray
     return b, keep
 
 
+def _cubes(points: np.ndarray, origin: np.ndarray, h: float, block: int
+           ) -> tuple[np.ndarray, int]:
+    """(the distinct cubes (m, 3) of q = block/2 cells, spacing h, holding ``points``, q)."""
+    s = (np.asarray(points, dtype=np.float64).reshape(-1, 3) - origin) / h
+    q = max(block // 2, 1)
+    return unique_rows(np.floor_divide(np.floor(s).astype(np.int64), q)), q
+
+
 def body_cubes(points: np.ndarray, origin: np.ndarray, h: float, block: int) -> np.ndarray:
     """The centres (m, 3) m of the cubes of block/2 cells (spacing h) that hold
     ``points`` (P, 3) m: `body_blocks` of them is `body_blocks` of the points."""
-    s = (np.asarray(points, dtype=np.float64).reshape(-1, 3) - origin) / h
-    q = max(block // 2, 1)
-    cube = unique_rows(np.floor_divide(np.floor(s).astype(np.int64), q))
+    cube, q = _cubes(points, origin, h, block)
     return np.asarray(origin) + (cube * q + 0.5 * q) * h
 
 
@@ -95,9 +101,7 @@ def body_blocks(points: np.ndarray, origin: np.ndarray, h: float, block: int, pa
     """Blocks of the finest level (spacing h) holding every cell within ``pad`` cells of
     ``points`` (P, 3) m (the points are first binned into cubes of block/2 cells, and each
     cube's cells grown by the pad: a superset, at a cost that does not grow with P)."""
-    s = (np.asarray(points, dtype=np.float64).reshape(-1, 3) - origin) / h
-    q = max(block // 2, 1)
-    cube = unique_rows(np.floor_divide(np.floor(s).astype(np.int64), q))
+    cube, q = _cubes(points, origin, h, block)
     lo = cube * q - pad
     hi = cube * q + q - 1 + pad
     b, keep = inside(box_blocks(lo, hi, block), counts, periodic)
