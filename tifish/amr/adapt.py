@@ -64,7 +64,7 @@ def tagged_cells(flow, thresholds) -> list[np.ndarray]:
         w = device.scratch(lay.size, flow.dtype)        # the kernel writes every interior cell
         KT.cell_vorticity(*lf.u, w, lf.lay, lay.n_blocks, lay.block, lay.ghost, 1.0 / lay.h)
         B, g, n = lay.block, lay.ghost, lay.n
-        inner = device.download(w)[:lay.n_blocks * n ** 3].reshape(-1, n, n, n)[
+        inner = device.download(w)[:lay.size].reshape(-1, n, n, n)[
             :, g:g + B, g:g + B, g:g + B]
         slot, *loc = np.nonzero(inner > thr)        # slot, then i, j, k order
         out.append(lay.blocks[slot].astype(np.int64) * B + np.stack(loc, -1))

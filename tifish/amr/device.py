@@ -74,20 +74,24 @@ def download(nd) -> np.ndarray:
     return view.reshape(nd.shape).copy()
 
 
-def _filled_from(a: np.ndarray, dtype):
-    """A ``dtype`` ndarray holding ``a`` (its shape; one value if empty)."""
+def _uninitialised(dtype, shape):
+    """A ``dtype`` ndarray of ``shape`` whose memory is not zeroed (`_Unfilled`), or a
+    zeroed one where this Taichi lacks the constructor it uses."""
     global _unfilled_ok
-    shape = a.shape if a.size else (1,) + a.shape[1:]
-    out = None
-    if a.size and _unfilled_ok:
+    if _unfilled_ok:
         try:
-            out = _Unfilled(dtype, shape)
+            return _Unfilled(dtype, shape)
         except (AttributeError, TypeError):   # another Taichi: its public constructor
             _unfilled_ok = False
-    if out is None:
-        out = ti.ndarray(dtype, shape=shape)
-    if a.size:
-        upload(out, a)
+    return ti.ndarray(dtype, shape=shape)
+
+
+def _filled_from(a: np.ndarray, dtype):
+    """A ``dtype`` ndarray holding ``a`` (its shape; one value if empty)."""
+    if not a.size:
+        return ti.ndarray(dtype, shape=(1,) + a.shape[1:])
+    out = _uninitialised(dtype, a.shape)
+    upload(out, a)
     return out
 
 
@@ -105,13 +109,7 @@ def real_array(a: np.ndarray, dtype):
 def scratch(size: int, dtype):
     """A ``dtype`` ndarray of ``size`` values, not initialised: for a kernel that writes
     every value the caller reads."""
-    global _unfilled_ok
-    if _unfilled_ok:
-        try:
-            return _Unfilled(dtype, (max(int(size), 1),))
-        except (AttributeError, TypeError):   # another Taichi: its public constructor
-            _unfilled_ok = False
-    return zeros(size, dtype)
+    return _uninitialised(dtype, (max(int(size), 1),))
 
 
 def zeros(size: int, dtype):
