@@ -30,3 +30,29 @@ def make_sequence(T: int = 21, S: int = 11, length: float = 3.8e-3) -> Sequence:
 @pytest.fixture
 def sequence() -> Sequence:
     return make_sequence()
+
+
+def small_swimmer(fps: float = 2000.0):
+    """Half a beat of the steady swimmer (41 stations) for the refined loops' tests, after
+    `tifish.init` on the CPU in f64."""
+    import tifish
+    from tifish.body.kinematics import BodyKinematics
+    from tifish.synth.steady import steady_swimmer
+
+    tifish.init(arch="cpu", precision="f64", quiet=True)
+    return BodyKinematics(steady_swimmer(cycles=0.5, stations=41, fps=fps))
+
+
+def two_level_preset(**extra):
+    """The ci preset at 20 cells per length, margin 1 ℓ, on two levels refined by 2."""
+    from tifish.run.config import load_preset
+
+    return load_preset("ci", None, cells_per_length=20.0, margin=1.0, levels=2,
+                       refine_ratio=2, **extra)
+
+
+def run_to_end(run):
+    """Step a FlowRun through all its output times; its results datasets."""
+    while not run.finished:
+        run.advance_to_next_output()
+    return run.results()

@@ -3,30 +3,9 @@ run (a second method), and a resume across regrids against the uninterrupted run
 import numpy as np
 import pytest
 
-import tifish
+from conftest import run_to_end, small_swimmer, two_level_preset
 
 pytest.importorskip("taichi")
-
-
-def _kin():
-    from tifish.body.kinematics import BodyKinematics
-    from tifish.synth.steady import steady_swimmer
-
-    tifish.init(arch="cpu", precision="f64", quiet=True)
-    return BodyKinematics(steady_swimmer(cycles=0.5, stations=41))
-
-
-def _cfg(**extra):
-    from tifish.run.config import load_preset
-
-    return load_preset("ci", None, cells_per_length=20.0, margin=1.0, levels=2,
-                       refine_ratio=2, **extra)
-
-
-def _finish(run):
-    while not run.finished:
-        run.advance_to_next_output()
-    return run.results()
 
 
 def test_the_adaptive_run_gives_the_fixed_hierarchys_loads():
@@ -36,10 +15,10 @@ def test_the_adaptive_run_gives_the_fixed_hierarchys_loads():
     from tifish.run.adaptive_loop import AdaptiveFlowRun
     from tifish.run.refined_loop import RefinedFlowRun
 
-    kin = _kin()
-    a = AdaptiveFlowRun(kin, _cfg(duration=0.001, vorticity_thresholds=(50.0,)))
-    f = RefinedFlowRun(kin, _cfg(duration=0.001))
-    ra, rf = _finish(a), _finish(f)
+    kin = small_swimmer()
+    a = AdaptiveFlowRun(kin, two_level_preset(duration=0.001, vorticity_thresholds=(50.0,)))
+    f = RefinedFlowRun(kin, two_level_preset(duration=0.001))
+    ra, rf = run_to_end(a), run_to_end(f)
     assert a.steps == f.steps
     M_a, M_f = ra["beam/M"], rf["beam/M"]
     assert np.linalg.norm(M_a - M_f) <= 1e-3 * np.linalg.norm(M_f)
@@ -57,9 +36,9 @@ def test_a_resume_across_regrids_finishes_bit_for_bit(monkeypatch):
     # the adapted one, not its own first; the plans after the resume follow the saved clock)
     monkeypatch.setattr(adaptive_loop, "MAX_INTERVAL", 3)
     monkeypatch.setattr(adapt, "LOOKAHEAD", 1)
-    kin = _kin()
+    kin = small_swimmer()
     # with the energy split: its sums go through the capture too
-    cfg = _cfg(duration=0.0015, vorticity_thresholds=(50.0,), energy_budget=True)
+    cfg = two_level_preset(duration=0.0015, vorticity_thresholds=(50.0,), energy_budget=True)
     original = AdaptiveFlowRun(kin, cfg)
     for _ in range(2):
         original.advance_to_next_output()
@@ -70,7 +49,7 @@ def test_a_resume_across_regrids_finishes_bit_for_bit(monkeypatch):
     assert not np.array_equal(resumed.hier.levels[1].blocks, original.hier.levels[1].blocks)
     resumed.restore(arrays, meta)
     assert np.array_equal(resumed.hier.levels[1].blocks, original.hier.levels[1].blocks)
-    a, b = _finish(original), _finish(resumed)
+    a, b = run_to_end(original), run_to_end(resumed)
     assert len(original.adapt.history) > plans
     assert resumed.adapt.regrids == original.adapt.regrids
     assert [h["step"] for h in resumed.adapt.history] == [
@@ -90,8 +69,8 @@ def test_a_checkpoint_keeps_the_hierarchy_planned_ahead(monkeypatch):
 
     monkeypatch.setattr(adaptive_loop, "MAX_INTERVAL", 3)
     monkeypatch.setattr(adapt, "LOOKAHEAD", 1)
-    kin = _kin()
-    cfg = _cfg(duration=0.001, vorticity_thresholds=(50.0,))
+    kin = small_swimmer()
+    cfg = two_level_preset(duration=0.001, vorticity_thresholds=(50.0,))
     original = AdaptiveFlowRun(kin, cfg)
     original.advance_to_next_output()
     a, flow = original.adapt, original.solver
@@ -105,7 +84,7 @@ def test_a_checkpoint_keeps_the_hierarchy_planned_ahead(monkeypatch):
     resumed.restore(arrays, meta)
     assert resumed.adapt.ahead.signature() == a.ahead.signature()
     assert np.array_equal(resumed.adapt.ahead_lo, a.ahead_lo)
-    ra, rb = _finish(original), _finish(resumed)
+    ra, rb = run_to_end(original), run_to_end(resumed)
     assert sorted(ra) == sorted(rb)
     for key in ra:
         np.testing.assert_array_equal(ra[key], rb[key], err_msg=key)
@@ -118,7 +97,7 @@ def test_simulate_reports_the_regrid_time(tmp_path):
     from tifish.io.sequence import write_sequence
     from tifish.run.simulate import simulate
 
-    write_sequence(tmp_path / "seq.h5", _kin().seq)
+    write_sequence(tmp_path / "seq.h5", small_swimmer().seq)
     over = dict(levels=2, refine_ratio=2, cells_per_length=20.0, margin=1.0, duration=0.001,
                 vorticity_thresholds=[50.0], precision="f64")
     out = simulate(tmp_path / "seq.h5", preset="ci", arch="cpu", quiet=True, overrides=over)

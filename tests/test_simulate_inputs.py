@@ -30,9 +30,12 @@ def test_refined_presets_are_accepted_and_bad_levels_refused(seq_file, tmp_path)
         prepare(seq_file, None, "ci", None, {"refine_ratio": 3, "levels": 2})
     with pytest.raises(InputError, match="levels"):
         prepare(seq_file, None, "ci", None, {"levels": 0})
-    # free swimming runs on one grid only, refused before any work
-    with pytest.raises(InputError, match="refined grids"):
-        simulate(seq_file, tmp_path / "r.h5", preset="refined", free=True, quiet=True)
+    # free swimming on a hierarchy fixed in time cannot cover a path not known in advance:
+    # refused before any work
+    with pytest.raises(InputError, match="fixed in time"):
+        simulate(seq_file, tmp_path / "r.h5", preset="refined", free=True, quiet=True,
+                 overrides={"vorticity_thresholds": []})
+    assert not (tmp_path / "r.h5").exists()
 
 
 def test_unknown_preset(seq_file):

@@ -84,16 +84,19 @@ class Adaptive:
     points(t): the body's points (P, 3) m at time t (its immersed boundary and skin
     samples); speed: the body's largest point speed (m/s) over the run; max_interval: steps
     between regrids at most; margin: finest cells between the points and the edge of the
-    body's box; t_end: the motion's end (s)."""
+    body's box; t_end: the motion's end (s). forecast: ``points`` predicts from the body's
+    state now (a free swimmer, `tifish.body.free.FreeBody.forecast`): its samples are taken
+    afresh at every regrid instead of kept for the next ones."""
 
     def __init__(self, rule: TagRule, points, speed: float, max_interval: int = 50,
-                 margin: int = 3, t_end: float = math.inf):
+                 margin: int = 3, t_end: float = math.inf, forecast: bool = False):
         self.rule = rule
         self.points = points
         self.speed = float(speed)
         self.max_interval = int(max_interval)
         self.margin = int(margin)
         self.t_end = float(t_end)
+        self.forecast = bool(forecast)
         self.next_step = 0
         self.regrids = 0
         self.wall = 0.0
@@ -186,6 +189,8 @@ class Adaptive:
         from tifish.amr.regrid import regrid
 
         t0 = time.perf_counter()
+        if self.forecast:
+            self._reduced = {}
         survey = self.survey(flow, dt)
         need, pts, n = self.plan(flow, dt, survey=survey)
         changed = not holds_all(flow.hier, need)

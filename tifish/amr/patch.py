@@ -160,17 +160,25 @@ class FinestLevelBody:
                                viscosity=flow.density * flow.nu, nu=flow.nu)
 
     def apply(self, flow, dt: float) -> None:
-        if self.body.motion is not None or not self._checked:
-            pos, _ = self.body.state(flow.time + dt)
-            bad = self.patch.violations(pos, self.body.width)
-            if bad:
-                raise SupportError(f"{bad} of {len(pos)} immersed-boundary points have "
-                                   f"a support outside the finest level at t = "
-                                   f"{flow.time + dt:.6g} s: refine further around the body")
+        # a free body's points at t + dt are known only once it has taken the fluid's
+        # momentum (inside its apply): those are checked after it, before the scatter
+        free = getattr(self.body, "moves_freely", False)
+        if not free and (self.body.motion is not None or not self._checked):
+            self._check(flow.time + dt)
             self._checked = True
         self.patch.gather_velocity()
         self.body.apply(self._view(flow), dt)
+        if free:
+            self._check(flow.time + dt)
         self.patch.scatter_velocity()
+
+    def _check(self, t: float) -> None:
+        pos, _ = self.body.state(t)
+        bad = self.patch.violations(pos, self.body.width)
+        if bad:
+            raise SupportError(f"{bad} of {len(pos)} immersed-boundary points have "
+                               f"a support outside the finest level at t = "
+                               f"{t:.6g} s: refine further around the body")
 
     def view(self, flow):
         """A solver-like view of the box (``grid``, ``viscosity``, ``density``) for

@@ -78,6 +78,13 @@ from tifish.kernels import ib as kib
 Shape = Callable[[float], tuple[np.ndarray, np.ndarray]]
 
 PLANAR = ((True, True, False), (False, False, True))
+#: Seconds back over which `FreeBody.forecast` takes the accelerations. Measured on the free
+#: steady swimmer (ci, 20 cells/ℓ, step 50 µs, second beat), the largest point error of the
+#: forecast 0.5 / 1.25 / 2.5 ms ahead: 1.9 / 22 / 150 µm over one step back (50 µs), 3.2 / 31 /
+#: 170 µm over 8 steps, 11 / 71 / 290 µm without accelerations. A regrid interval (four finest
+#: cells of the fastest flow's travel) is about 1 ms at ℓ/64 and 0.5 ms at ℓ/128: a quarter
+#: and a twentieth of a finest cell, inside `FINEST_PAD`'s cell of slack.
+FORECAST_BASELINE = 5e-5
 ALL_SIX = ((True, True, True), (True, True, True))
 
 
@@ -121,6 +128,10 @@ class FreeBody(ImmersedBody):
     orientation, velocity, angular_velocity) from t_start on.
     """
 
+    #: Its points at the next step are known only inside `apply` (the support check of a
+    #: refined run follows the forcing: `tifish.amr.patch.FinestLevelBody`).
+    moves_freely = True
+
     def __init__(self, shape: Shape, volumes, t_start: float, centre, orientation,
                  density: float, gravity=(0.0, 0.0, 0.0), velocity=(0.0, 0.0, 0.0),
                  angular_velocity=(0.0, 0.0, 0.0), translation=PLANAR[0], rotation=PLANAR[1],
@@ -163,6 +174,24 @@ class FreeBody(ImmersedBody):
         """x̄ (3,) m: the point-volume centroid in the body frame at t (s)."""
         x, _ = self.shape(t)
         return (x * self.volume_np[:, None]).sum(0) / self.volume
+
+    def forecast(self, t: float, baseline: float = FORECAST_BASELINE) -> np.ndarray:
+        """World positions (P,3) m of the points at t (s) ≥ the body's time, if the centre and
+        the rotation kept their accelerations (second-order extrapolation of the trajectory,
+        accelerations over the last ``baseline`` s; the deformation at t is the shape's own).
+        What a refined run tags the finest level around until its next regrid: a free body's
+        future is not known (measured error: `FORECAST_BASELINE`)."""
+        t_now, centre, q, U, W = self.trajectory[-1]
+        tau = float(t) - t_now
+        A, alpha = np.zeros(3), np.zeros(3)
+        k = len(self.trajectory) - 2
+        while k > 0 and self.trajectory[k][0] > t_now - baseline * (1.0 - 1e-9):
+            k -= 1
+        if k >= 0:
+            t_b, _, _, U_b, W_b = self.trajectory[k]
+            A, alpha = (U - U_b) / (t_now - t_b), (W - W_b) / (t_now - t_b)
+        r, _ = self.cloud(float(t), self._turn(q, W * tau + 0.5 * alpha * tau * tau))
+        return centre + U * tau + 0.5 * A * tau * tau + r
 
     def _moment(self, r: np.ndarray, u: np.ndarray) -> np.ndarray:
         return (np.cross(r, u) * self.volume_np[:, None]).sum(0)

@@ -42,7 +42,6 @@ class AdaptiveFlowRun(RefinedFlowRun):
 
     def _make_solver(self, h: float):
         from tifish.amr.adapt import Adaptive
-        from tifish.amr.patch import FinestPatch
         from tifish.amr.tagging import TagRule
 
         thresholds = tuple(float(v) for v in self.cfg.vorticity_thresholds)
@@ -52,16 +51,30 @@ class AdaptiveFlowRun(RefinedFlowRun):
                              f"{len(thresholds)} thresholds for {self.cfg.levels} levels: "
                              f"give one per refined level ({self.cfg.levels - 1})")
         flow = self._amr_flow()
-        t = np.linspace(self.t_start, self.t_end, 200)
-        speed = float(np.max(np.linalg.norm(self.kin.centreline_world(t, 1), axis=-1)))
         self.adapt = Adaptive(TagRule(thresholds, body_pad=FINEST_PAD, buffer=BUFFER),
-                              self._body_points, speed, max_interval=MAX_INTERVAL,
-                              t_end=self.t_end)
-        shape = self._patch_shape(speed, flow.hier.finest.h)
-        self.patch = FinestPatch(flow, lo=np.zeros(3, dtype=np.int64), hi=np.asarray(shape))
+                              self._body_points, self._point_speed(), max_interval=MAX_INTERVAL,
+                              t_end=self.t_end, forecast=self.forecast)
         self._cells: list = []
         self._adapted = False
         return flow
+
+    #: Whether `_body_points` forecasts from the state now (a free body) rather than reads a
+    #: prescribed motion (`tifish.amr.adapt.Adaptive`'s ``forecast``).
+    forecast = False
+
+    def _point_speed(self) -> float:
+        """The body's largest point speed (m/s) over the run (the cadence's floor)."""
+        t = np.linspace(self.t_start, self.t_end, 200)
+        return float(np.max(np.linalg.norm(self.kin.centreline_world(t, 1), axis=-1)))
+
+    def _forcing(self, body):
+        from tifish.amr.patch import FinestPatch
+
+        # made here, once the body exists: a free body's box is sized from its point cloud
+        shape = self._patch_shape(self.adapt.speed, self.solver.hier.finest.h)
+        self.patch = FinestPatch(self.solver, lo=np.zeros(3, dtype=np.int64),
+                                 hi=np.asarray(shape))
+        return super()._forcing(body)
 
     def _patch_shape(self, speed: float, h: float) -> tuple[int, int, int]:
         """Finest cells of the body's box: the largest box the body sweeps in a planning

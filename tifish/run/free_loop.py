@@ -75,6 +75,11 @@ class FreeFlowRun(FlowRun):
         super().__init__(kin, cfg)
 
     def _domain(self, kin, h: float):
+        return self._free_box(kin, h)
+
+    def _free_box(self, kin, h: float):
+        """The prescribed motion's box (cells h, m) stretched by ``travel_factor`` times the
+        prescribed path's travel along it, both ways."""
         from tifish.run.domain import Domain, motion_domain, round_cells
 
         d = motion_domain(kin, h, self.cfg.margin * kin.length, self.t_end)

@@ -35,16 +35,18 @@ STRESS_STENCIL = 4
 
 
 def motion_hierarchy(kin, cfg, t_start: float, t_end: float,
-                     span: tuple[float, float] | None = None):
+                     span: tuple[float, float] | None = None, level0=None):
     """(Hierarchy, level-0 Domain) for the preset ``cfg`` (levels, refine_ratio, finest cell,
     margin, block): level 0 over the body's motion from t_start to t_end (s), the finer
-    levels over the box it sweeps in ``span`` (default the same times)."""
+    levels over the box it sweeps in ``span`` (default the same times). level0: a callable
+    h0 -> Domain of level 0 (cell h0, m) in place of the motion's box (a free swimmer's)."""
     from tifish.amr.hierarchy import Hierarchy
 
     r, n_levels, block = int(cfg.refine_ratio), int(cfg.levels), int(cfg.block)
     h_f = cfg.cell_size(kin.length)
     h0 = h_f * r ** (n_levels - 1)
-    dom = motion_domain(kin, h0, cfg.margin * kin.length, t_end)
+    dom = (motion_domain(kin, h0, cfg.margin * kin.length, t_end) if level0 is None
+           else level0(h0))
     if n_levels > 1 and any(n * r % block for n in dom.shape):
         raise InputError("config", "[simulation].block",
                          f"level 1's {tuple(n * r for n in dom.shape)} cells are not whole "

@@ -126,9 +126,11 @@ def simulate(sequence_path: str | os.PathLike, output_path: str | os.PathLike | 
         raise InputError("--flow-every", "", f"must be a whole number of output frames ≥ 1, "
                          f"got {flow_every!r}")
     flow_dir = flow_folder(out) if flow_every else None
-    if free and cfg.levels > 1:
-        raise InputError("--free", "", f"free swimming on refined grids (preset {cfg.name!r}, "
-                         f"{cfg.levels} levels) is not built yet; use a one-level preset")
+    if free and cfg.levels > 1 and not cfg.vorticity_thresholds:
+        raise InputError("--free", "", f"a free swimmer's path is not known in advance, so a "
+                         f"hierarchy fixed in time (preset {cfg.name!r}, {cfg.levels} levels, no "
+                         "vorticity_thresholds) cannot cover it: give vorticity_thresholds "
+                         "(an adaptive hierarchy) or use a one-level preset")
     swum = None
     if free:
         t_end = seq.time[0] + (seq.duration if cfg.duration is None else cfg.duration)
@@ -244,8 +246,12 @@ def simulate(sequence_path: str | os.PathLike, output_path: str | os.PathLike | 
 
 
 def build_run(kin, cfg, free: bool = False, six_dof: bool = False):
-    """The time loop for the preset: free swimming, a refined hierarchy (levels > 1) or one
-    uniform grid (`tifish.run.loop.FlowRun` and its subclasses). Build after `tifish.init`."""
+    """The time loop for the preset: free swimming (on one grid or an adaptive hierarchy), a
+    refined hierarchy (levels > 1) or one uniform grid (`tifish.run.loop.FlowRun` and its subclasses). Build after `tifish.init`."""
+    if free and cfg.levels > 1:
+        from tifish.run.free_adaptive import FreeAdaptiveFlowRun
+
+        return FreeAdaptiveFlowRun(kin, cfg, six_dof=six_dof)
     if free:
         from tifish.run.free_loop import FreeFlowRun
 

@@ -43,7 +43,13 @@ from tifish.validate.larva_reference import FREQUENCY, beam_under, reference_met
 PRESETS = {
     "quick": {"cycles": 3.0, "cells_per_length": 16.0, "margin": 0.4},
     "full": {"cycles": 6.0, "cells_per_length": 28.0, "margin": 0.6},
+    # on the adaptive hierarchy (`simulate --free --preset refined`'s loop): two levels
+    # refined by 4, the finest around the forecast body and where |ω| > 25 1/s
+    "fine": {"cycles": 3.0, "cells_per_length": 64.0, "margin": 1.0, "levels": 2},
+    "fine-32": {"cycles": 3.0, "cells_per_length": 32.0, "margin": 1.0, "levels": 2},
 }
+#: Vorticity thresholds (1/s) of the refined presets' levels (those of `larva-refined`).
+THRESHOLDS = (25.0, 250.0)
 
 
 def last_beat(time: np.ndarray, frequency: float = FREQUENCY) -> np.ndarray:
@@ -87,6 +93,31 @@ def run_to_end(run) -> dict:
     return run.results()
 
 
+def same_grid(free):
+    """The prescribed run's class on the free run's grid ("the same grid"): its box, or on a
+    hierarchy its level 0 (the finer levels adapt to the prescribed body as they did to the
+    free one)."""
+    from tifish.run.loop import FlowRun
+
+    if free.cfg.levels == 1:
+        class SameGrid(FlowRun):
+            def _domain(self, kin, h):
+                return free.domain
+
+        return SameGrid
+    from tifish.run.adaptive_loop import AdaptiveFlowRun
+    from tifish.run.refined_loop import motion_hierarchy
+
+    class SameLevel0(AdaptiveFlowRun):
+        def _domain(self, kin, h):
+            self.hier, dom = motion_hierarchy(kin, self.cfg, self.t_start, self.t_end,
+                                              span=(self.t_start, self.t_start),
+                                              level0=lambda h0: free.domain)
+            return dom
+
+    return SameLevel0
+
+
 def run(preset: str = "quick") -> dict:
     """Validation case `free-larva` (docs/interfaces.md contract)."""
     import time
@@ -95,7 +126,6 @@ def run(preset: str = "quick") -> dict:
     from tifish.body.kinematics import BodyKinematics
     from tifish.run.config import load_preset
     from tifish.run.free_loop import FreeFlowRun
-    from tifish.run.loop import FlowRun
     from tifish.synth.steady import steady_swimmer
 
     if preset not in PRESETS:
@@ -103,22 +133,24 @@ def run(preset: str = "quick") -> dict:
     if runtime.current() is None:
         runtime.init(quiet=True)
     p = PRESETS[preset]
+    levels = p.get("levels", 1)
+    refined = {} if levels == 1 else {"levels": levels, "refine_ratio": 4,
+                                      "vorticity_thresholds": THRESHOLDS[:levels - 1]}
     cfg = load_preset("ci", cells_per_length=p["cells_per_length"], margin=p["margin"],
-                      output_interval=2.5e-4, checkpoint_every=1e9, energy_budget=True)
+                      output_interval=2.5e-4, checkpoint_every=1e9, energy_budget=True,
+                      **refined)
     start = time.perf_counter()
-    free = FreeFlowRun(BodyKinematics(steady_swimmer(frequency=FREQUENCY, cycles=p["cycles"])),
-                       cfg)
+    swimmer = BodyKinematics(steady_swimmer(frequency=FREQUENCY, cycles=p["cycles"]))
+    if levels == 1:
+        free = FreeFlowRun(swimmer, cfg)
+    else:
+        from tifish.run.free_adaptive import FreeAdaptiveFlowRun
+
+        free = FreeAdaptiveFlowRun(swimmer, cfg)
     res_free = run_to_end(free)
     wall_free = time.perf_counter() - start
     kin = BodyKinematics(free.swum_sequence("tifish validate free-larva"))
-
-    class SameGrid(FlowRun):
-        """The prescribed run on the free run's grid ("the same grid")."""
-
-        def _domain(self, kin, h):
-            return free.domain
-
-    again = SameGrid(kin, cfg)
+    again = same_grid(free)(kin, cfg)
     res_again = run_to_end(again)
     metrics = swim_metrics(kin)
     metrics.update(balance_errors(res_free, kin))
@@ -149,6 +181,9 @@ def run(preset: str = "quick") -> dict:
     for name in ("fluid", "kinetic"):
         total = np.trapezoid(res_again[f"power/{name}"][sel], res_again["s"], axis=1)
         metrics[f"{name}_power"] = float(np.trapezoid(total, t) / (t[-1] - t[0]))
+    if levels > 1:
+        metrics["active_cells_free"] = [int(c) for c in np.max(res_free["grid/cells"], axis=0)]
+        metrics["regrids_free"] = free.adapt.regrids
     metrics.update({"steps_free": free.steps, "cells": int(np.prod(free.domain.shape)),
                     "wall_s_free": wall_free, "wall_s_total": time.perf_counter() - start,
                     "cycles": p["cycles"], "cells_per_length": p["cells_per_length"]})
