@@ -198,11 +198,11 @@ def dynamics(sequence: str, forces: str, output: str, method: str) -> None:
     click.echo(f"wrote {output}")
 
 
-def _dry_run(sequence, preset, arch, precision, config_path) -> None:
+def _dry_run(sequence, preset, arch, precision, config_path, free=False) -> None:
     from tifish.run.dry_run import dry_run
 
     d = dry_run(sequence, preset, arch, config_path,
-                {"precision": precision} if precision else None)
+                {"precision": precision} if precision else None, free=free)
     for l, (n, h) in enumerate(zip(d["cells_per_level"], d["cell_size_per_level"])):
         click.echo(f"level {l}: {n} active cells of {h * 1e6:.1f} µm")
     if "rebuild_s" in d:
@@ -248,7 +248,7 @@ def simulate(sequence, output, preset, arch, precision, config_path, resume, qui
     from tifish.run.simulate import simulate as run
 
     if dry_run:
-        _dry_run(sequence, preset, arch, precision, config_path)
+        _dry_run(sequence, preset, arch, precision, config_path, free=free)
         return
 
     rerun = None if rerun_mode is None else (rerun_mode, rerun_target)

@@ -44,10 +44,11 @@ def flow_bytes(solver) -> int:
 
 def dry_run(sequence_path: str | os.PathLike, preset: str = "ci", arch: str = "auto",
             config_path: str | os.PathLike | None = None, overrides: dict | None = None,
-            steps: int = 3, quiet: bool = True) -> dict:
+            steps: int = 3, quiet: bool = True, free: bool = False) -> dict:
     """Cells per level, memory (bytes), the step (s), the steps of the sequence, the median
     wall time of ``steps`` timed steps after one warm-up step (s), and the estimated wall
-    time of the whole run (s)."""
+    time of the whole run (s). free: the run of ``simulate --free`` (its box is stretched by
+    the path's travel, and a refined one's body box takes any heading)."""
     from tifish.body.kinematics import BodyKinematics
     from tifish.run.runtime import init
     from tifish.run.simulate import build_run, prepare
@@ -55,7 +56,7 @@ def dry_run(sequence_path: str | os.PathLike, preset: str = "ci", arch: str = "a
     seq, cfg, _ = prepare(sequence_path, None, preset, config_path, overrides)
     info = init(arch=arch, precision=cfg.precision, quiet=quiet)
     t0 = time.perf_counter()
-    run = build_run(BodyKinematics(seq), cfg)
+    run = build_run(BodyKinematics(seq), cfg, free=free)
     build_s = time.perf_counter() - t0
     dt = float(run.time_step())
     times = []
@@ -81,7 +82,8 @@ def dry_run(sequence_path: str | os.PathLike, preset: str = "ci", arch: str = "a
     adapt = getattr(run, "adapt", None)
     if adapt is not None:
         regrid = regrid_cost(run, dt)
-    return {"preset": cfg.name, "levels": int(cfg.levels), "cells_per_level": cells,
+    return {"preset": cfg.name, "free": bool(free), "levels": int(cfg.levels),
+            "cells_per_level": cells,
             "cell_size_per_level": h, "active_cells": int(sum(cells)),
             "memory_bytes": flow_bytes(run.solver), "dt": dt, "steps": n_steps,
             "step_s": step_s, "build_s": build_s,
