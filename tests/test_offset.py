@@ -113,3 +113,37 @@ def test_face_velocity_follows_the_body(skin):
     err = np.linalg.norm(w - want, axis=1)[inner]
     scale = np.linalg.norm(want[inner], axis=1).max()
     assert np.percentile(err, 99) < 2e-3 * scale
+
+
+def test_end_caps_are_mirrored_into_the_body():
+    """Faces past the snout or the tail tip (the caps, up to the offset out) take the station
+    of their mirror image inside the body (s -> -s, 2l - s) rather than piling onto the end
+    station: on the steady swimmer at 119 µm cells (offset 4 % of l) the face area gathered
+    per length at the tail's end station falls from 4.1 to 2.2 times the offset section's
+    perimeter (the caps' own area is real: about twice the section's there)."""
+    from tifish.body.skin import body_coordinates
+    from tifish.synth.steady import steady_swimmer
+
+    kin = BodyKinematics(steady_swimmer(cycles=0.5))
+    L = kin.length
+    sk = OffsetSkin(kin, h=119e-6)
+    raw = body_coordinates(kin, kin.t_start, sk.surface(kin.t_start).centres)[:, 0]
+    tail, head = raw > L, raw < 0
+    assert tail.sum() > 0 and head.sum() > 0
+    assert np.all((sk.station >= 0) & (sk.station <= L))
+    np.testing.assert_allclose(L - sk.station[tail], raw[tail] - L, rtol=0, atol=1e-12 * L)
+    np.testing.assert_allclose(sk.station[head], -raw[head], rtol=0, atol=1e-12 * L)
+    assert np.all(raw[tail] - L <= 1.01 * sk.offset) and np.all(-raw[head] <= 1.01 * sk.offset)
+    surf = sk.surface(0.005)
+    width = L / (sk.n_along - 1)
+    m = kin.morphology
+    a, b = 0.5 * m.width_at(L), 0.5 * m.height_at(L)
+    hh = ((a - b) / (a + b)) ** 2
+    perimeter = np.pi * (a + b) * (1 + 3 * hh / (10 + np.sqrt(4 - 3 * hh))) + 2 * np.pi * sk.offset
+    for station, most in ((sk.station, 2.5), (np.clip(raw, 0.0, L), None)):
+        seg = Segments(station, kin.s, width=width)
+        end = seg.station_forces(surf.areas[:, None])[-1, 0] / seg.weights[-1] / perimeter
+        if most is None:
+            assert end > 3.5           # clipped, as before: the caps on the end station
+        else:
+            assert end < most

@@ -86,8 +86,13 @@ class OffsetSkin:
     widest offset section's perimeter is split into pieces ≤ resolution·h. The vertex layout of
     the mesh is the same at every time (sections at fixed s), so each face keeps its arc-length
     station `station` (F,) m, found once by projecting the face centres onto the centreline at
-    ``reference_time`` (default the first frame) and clipped to [0, ℓ]: the end caps belong to
-    the end stations.
+    ``reference_time`` (default the first frame). Faces that project beyond an end (the caps
+    and the offset tube past the snout and the tail tip, up to ``offset`` out) are mirrored
+    into the body (s → −s, s → 2ℓ − s): a free end carries no point load (the beam's N, Q and
+    M vanish there), so a cap's force is spread over the length of body it reaches past the
+    end instead of piling onto the end station. Clipped to [0, ℓ] as before, the caps' force
+    made f(s) rise ninefold over the last tenth at 32 cells/ℓ (offset 4 % of ℓ), where 71 % of
+    the beam's squared residual sat; at the paper's 20 µm the caps reach 0.5 % of ℓ.
     """
 
     def __init__(self, kin, h: float, offset: float | None = None, resolution: float = 1.0,
@@ -157,4 +162,5 @@ class OffsetSkin:
 
         c = self.surface(t).centres
         s = body_coordinates(self.kin, t, c)[:, 0]
-        return np.clip(s, 0.0, self.kin.length)
+        L = self.kin.length
+        return np.clip(L - np.abs(L - np.abs(s)), 0.0, L)
