@@ -99,3 +99,28 @@ def test_a_free_adaptive_resume_across_regrids_finishes_bit_for_bit(monkeypatch)
         np.testing.assert_array_equal(a[key], b[key], err_msg=key)
     np.testing.assert_array_equal(original.swum_sequence().head_position,
                                   resumed.swum_sequence().head_position)
+
+
+def test_simulate_free_on_an_adaptive_preset_writes_results_and_the_swum_sequence(tmp_path):
+    """`simulate --free` with vorticity thresholds runs `FreeAdaptiveFlowRun` (it was refused
+    before): results.h5 with the hierarchy's cells per level and the free trajectory, and the
+    swum seq.h5 beside it at the input's frames with the input's deformation."""
+    from tifish.io.results import read_results
+    from tifish.io.sequence import read_sequence, write_sequence
+    from tifish.run.simulate import simulate
+
+    kin = small_swimmer(fps=4000.0)
+    seq_path = tmp_path / "s.h5"
+    write_sequence(seq_path, kin.seq)
+    out = tmp_path / "s.results.h5"
+    summary = simulate(seq_path, out, preset="ci", arch="cpu", quiet=True, free=True,
+                       overrides={"cells_per_length": 20.0, "margin": 1.0, "levels": 2,
+                                  "refine_ratio": 2, "vorticity_thresholds": [50.0],
+                                  "duration": 0.0015, "precision": "f64"})
+    res = read_results(out)
+    assert res["grid/cells"].shape == (len(res["time"]), 2)
+    assert res["free/time"][-1] == pytest.approx(kin.t_start + 0.0015)
+    swum = read_sequence(summary["swum"])
+    np.testing.assert_array_equal(swum.time, kin.time[kin.time <= kin.t_start + 0.0015 + 1e-12])
+    np.testing.assert_allclose(swum.curvature, kin.curvature(swum.time), rtol=0,
+                               atol=1e-9 * np.abs(kin.seq.curvature).max())

@@ -14,6 +14,11 @@ grid resolutions and measures, over the last full tail beat of the finest run:
   times and stations (< 1 when the solution converges with the grid).
 
 quick: ℓ/12, ℓ/16, ℓ/22 cells, 2 beats (minutes on 2 cores); full: ℓ/20, ℓ/28, ℓ/40, 3 beats.
+
+The kinematics are those of a free swimmer (`reference_swimmer`: the steady wave swum freely
+from rest, as `make demo`'s sequence and the paper's reference case, SI §5–6), so the loads
+the fluid gives balance the body's own momentum change; before, the centre of mass followed a
+prescribed straight path at 8 ℓ/s, and the beam had to absorb the difference.
 """
 from __future__ import annotations
 
@@ -77,16 +82,26 @@ def reference_metrics(res, frequency: float = FREQUENCY) -> dict:
             "M_peak": float(np.max(np.abs(M)))}
 
 
+def reference_swimmer(cycles: float):
+    """The reference case's kinematics: the 3 dpf steady wave at `FREQUENCY` for ``cycles``
+    beats swum freely from rest (`tifish.synth.free_steady.free_steady_swimmer`, the `ci`
+    preset, as `make demo`'s sequence: the motion is an input here, fixed for every grid the
+    case then runs it on), as a Sequence."""
+    from tifish.synth.free_steady import free_steady_swimmer
+
+    return free_steady_swimmer(preset="ci", arch="auto", quiet=True, frequency=FREQUENCY,
+                               cycles=cycles)
+
+
 def run(preset: str = "quick") -> dict:
     from tifish.io.results import read_results
     from tifish.io.sequence import write_sequence
     from tifish.run.simulate import simulate
-    from tifish.synth.steady import steady_swimmer
 
     p = PRESETS[preset]
     with tempfile.TemporaryDirectory() as tmp:
         seq_path = os.path.join(tmp, "steady.h5")
-        write_sequence(seq_path, steady_swimmer(frequency=FREQUENCY, cycles=p["cycles"]))
+        write_sequence(seq_path, reference_swimmer(p["cycles"]))
         runs = []
         for cells in p["cells"]:
             out = os.path.join(tmp, f"r{cells:g}.h5")

@@ -1,5 +1,5 @@
 """`tifish validate larva-refined`: the demo's steady swimmer (the kinematics of
-`larva-reference`) on the adaptive hierarchy at three finest cells, for grid convergence of
+`larva-reference`: swum freely from rest, `reference_swimmer`) on the adaptive hierarchy at three finest cells, for grid convergence of
 the bending moments.
 
 Each run is `simulate --preset refined` (adaptive: the finest level follows the body, the
@@ -105,7 +105,7 @@ def run(preset: str = "quick") -> dict:
     from tifish.io.results import read_results
     from tifish.io.sequence import write_sequence
     from tifish.run.simulate import simulate
-    from tifish.synth.steady import steady_swimmer
+    from tifish.validate.larva_reference import reference_swimmer
 
     if preset not in PRESETS:
         raise ValueError(f"larva-refined: preset must be one of {sorted(PRESETS)}")
@@ -113,7 +113,7 @@ def run(preset: str = "quick") -> dict:
     runs, per_run = [], []
     with tempfile.TemporaryDirectory() as tmp:
         seq_path = os.path.join(tmp, "steady.h5")
-        seq = steady_swimmer(frequency=FREQUENCY, cycles=p["cycles"])
+        seq = reference_swimmer(p["cycles"])
         write_sequence(seq_path, seq)
         kin = BodyKinematics(seq)
         keep = os.environ.get("TIFISH_KEEP_RESULTS", "").strip()
