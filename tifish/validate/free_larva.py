@@ -17,7 +17,7 @@ prescribed.
    immersed boundary's load per station (``*_ib``) on the same run.
 
 Presets: ``quick`` (16 cells/ℓ, 3 beats) and ``full`` (28, 6 beats) on one uniform grid;
-``fine`` (ℓ/48) and, from Python only, ``fine-32`` and ``fine-64`` on the adaptive
+``fine`` (ℓ/64) and, from Python only, ``fine-32``, ``fine-48`` and ``fine-80`` on the adaptive
 hierarchy (`tifish.run.free_adaptive`: two levels refined by 4, the finest around the
 forecast body and where |ω| > 25 1/s; margin 1 ℓ; 3 beats), the prescribed rerun on the same
 level 0 with its finer levels adapting to the prescribed body.
@@ -51,9 +51,10 @@ PRESETS = {
     "full": {"cycles": 6.0, "cells_per_length": 28.0, "margin": 0.6},
     # on the adaptive hierarchy (`simulate --free --preset refined`'s loop): two levels
     # refined by 4, the finest around the forecast body and where |ω| > 25 1/s
-    "fine": {"cycles": 3.0, "cells_per_length": 48.0, "margin": 1.0, "levels": 2},
+    "fine": {"cycles": 3.0, "cells_per_length": 64.0, "margin": 1.0, "levels": 2},
     "fine-32": {"cycles": 3.0, "cells_per_length": 32.0, "margin": 1.0, "levels": 2},
-    "fine-64": {"cycles": 3.0, "cells_per_length": 64.0, "margin": 1.0, "levels": 2},
+    "fine-48": {"cycles": 3.0, "cells_per_length": 48.0, "margin": 1.0, "levels": 2},
+    "fine-80": {"cycles": 3.0, "cells_per_length": 80.0, "margin": 1.0, "levels": 2},
 }
 #: Vorticity thresholds (1/s) of the refined presets' levels (those of `larva-refined`).
 THRESHOLDS = (25.0, 250.0)
