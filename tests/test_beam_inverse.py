@@ -131,3 +131,25 @@ def test_linear_solve_is_the_least_squares_minimum():
     for i in range(3):
         x = np.linalg.lstsq(A[i], b[i], rcond=None)[0]
         assert np.isclose(np.sqrt(np.mean((A[i] @ x - b[i])**2)), res.residual[i], rtol=1e-10)
+
+
+def test_station_residuals_are_the_fits_rows():
+    """Their RMS per frame is `solve`'s residual (Levenberg-Marquardt: a second solver); a
+    point load on a free end (one station's force, which zero-ended N and Q cannot carry)
+    shows where it sits: the largest residual at that end."""
+    from tifish.beam.inverse import station_residuals
+
+    fr = _random_frames(3, seed=5)
+    r = station_residuals(fr)
+    assert r.shape == (3, 3, S)
+    np.testing.assert_allclose(np.sqrt(np.mean(r.reshape(3, -1) ** 2, axis=1)),
+                               solve(fr, "lm").residual, rtol=1e-8)
+    s = np.linspace(0, L, S)
+    z = np.zeros((S, 2))
+    force = np.zeros((S, 2))
+    force[-1, 1] = 1e-3
+    tip = BeamFrames(s=s, length=L, mu=1e-4, j=1e-12, r=np.stack([s, 0 * s], -1), rdot=z,
+                     rddot=z, theta=0 * s, thetaddot=0 * s, a0=[0, 0], omega=0, alpha=0,
+                     force=force, moment=0 * s)
+    per_station = np.sqrt(np.mean(station_residuals(tip)[0] ** 2, axis=0))
+    assert np.argmax(per_station) >= S - 2

@@ -114,6 +114,14 @@ def solve(fr: BeamFrames, method: str = "linear", chunk: int = 256) -> InverseRe
                          residual=np.concatenate(res), scale=q)
 
 
+def station_residuals(fr: BeamFrames) -> np.ndarray:
+    """The fit's normalised residuals (T, 3, S) per equation (force along t, along n, moment)
+    and station: where along the body the fit misses (`solve` reports their RMS per frame)."""
+    A, b, _ = linear_system(fr)
+    r = np.einsum("tij,tj->ti", A, _solve_qr(A, b)) - b
+    return r.reshape(fr.n_frames, 3, fr.s.size)
+
+
 def _subset(fr: BeamFrames, sl: slice) -> BeamFrames:
     return BeamFrames(
         s=fr.s, length=fr.length, mu=fr.mu, j=fr.j, r=fr.r[sl], rdot=fr.rdot[sl],

@@ -94,6 +94,20 @@ def balance_errors(res, kin, frequency: float = FREQUENCY) -> dict:
             "torque_error": float(np.max(np.abs(torque - dldt[:, 2])) / np.max(np.abs(dldt[:, 2])))}
 
 
+def residual_by_tenth(kin, res, frequency: float = FREQUENCY) -> list[float]:
+    """RMS of the beam fit's normalised residuals (all three equations) over the last beat,
+    per tenth of the body from the snout: where the fit misses."""
+    from tifish.beam.dynamics import beam_frames
+    from tifish.beam.inverse import station_residuals
+
+    sel = last_beat(res["time"], frequency)
+    force = res["fluid/force"][sel]
+    r = station_residuals(beam_frames(kin, res["time"][sel], force,
+                                      np.zeros(force.shape[:2])))
+    tenth = np.minimum((10 * kin.s / kin.length).astype(int), 9)
+    return [float(np.sqrt(np.mean(r[:, :, tenth == k] ** 2))) for k in range(10)]
+
+
 def run_to_end(run) -> dict:
     """Step a FlowRun (or FreeFlowRun) through all its output times; its results datasets."""
     while not run.finished:
@@ -166,6 +180,7 @@ def run(preset: str = "quick") -> dict:
     metrics["m_rel_diff"] = abs(ref_again["M_peak"] / ref_free["M_peak"] - 1.0)
     metrics["M_peak_free"], metrics["M_peak_prescribed"] = ref_free["M_peak"], ref_again["M_peak"]
     metrics["beam_residual_rms"] = ref_again["residual_rms"]
+    metrics["beam_residual_by_tenth"] = residual_by_tenth(kin, res_again)
     metrics["beam_residual_rms_free_run"] = ref_free["residual_rms"]
     # the same figures for the traction alone and for the immersed boundary's own load
     for name, force in (("traction", res_again["fluid/pressure_force"]
