@@ -17,10 +17,10 @@ prescribed.
    immersed boundary's load per station (``*_ib``) on the same run.
 
 Presets: ``quick`` (16 cells/ℓ, 3 beats) and ``full`` (28, 6 beats) on one uniform grid;
-``fine`` (ℓ/64) and, from Python only, ``fine-32``, ``fine-48`` and ``fine-80`` on the adaptive
-hierarchy (`tifish.run.free_adaptive`: two levels refined by 4, the finest around the
-forecast body and where |ω| > 25 1/s; margin 1 ℓ; 3 beats), the prescribed rerun on the same
-level 0 with its finer levels adapting to the prescribed body.
+``fine`` (ℓ/64, 6 beats) and, from Python only, ``fine-32``, ``fine-48``, ``fine-64`` and
+``fine-80`` (3 beats) on the adaptive hierarchy (`tifish.run.free_adaptive`: two levels
+refined by 4, the finest around the forecast body and where |ω| > 25 1/s; margin 1 ℓ), the
+prescribed rerun on the same level 0 with its finer levels adapting to the prescribed body.
 
 Published speeds to compare with: about 8 ℓ/s for a 3 dpf cyclic swimmer (Müller & van Leeuwen
 2004, J Exp Biol 207), 7–21 ℓ/s in self-propelled CFD of 3 and 5 dpf larvae (Li et al. 2012,
@@ -51,8 +51,9 @@ PRESETS = {
     "full": {"cycles": 6.0, "cells_per_length": 28.0, "margin": 0.6},
     # on the adaptive hierarchy (`simulate --free --preset refined`'s loop): two levels
     # refined by 4, the finest around the forecast body and where |ω| > 25 1/s
-    "fine": {"cycles": 3.0, "cells_per_length": 64.0, "margin": 1.0, "levels": 2},
+    "fine": {"cycles": 6.0, "cells_per_length": 64.0, "margin": 1.0, "levels": 2},
     "fine-32": {"cycles": 3.0, "cells_per_length": 32.0, "margin": 1.0, "levels": 2},
+    "fine-64": {"cycles": 3.0, "cells_per_length": 64.0, "margin": 1.0, "levels": 2},
     "fine-48": {"cycles": 3.0, "cells_per_length": 48.0, "margin": 1.0, "levels": 2},
     "fine-80": {"cycles": 3.0, "cells_per_length": 80.0, "margin": 1.0, "levels": 2},
 }
