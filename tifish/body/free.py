@@ -82,8 +82,9 @@ PLANAR = ((True, True, False), (False, False, True))
 #: steady swimmer (ci, 20 cells/ℓ, step 50 µs, second beat), the largest point error of the
 #: forecast 0.5 / 1.25 / 2.5 ms ahead: 1.9 / 22 / 150 µm over one step back (50 µs), 3.2 / 31 /
 #: 170 µm over 8 steps, 11 / 71 / 290 µm without accelerations. A regrid interval (four finest
-#: cells of the fastest flow's travel) is about 1 ms at ℓ/64 and 0.5 ms at ℓ/128: a quarter
-#: and a twentieth of a finest cell, inside `FINEST_PAD`'s cell of slack.
+#: cells of the fastest point's travel, at most) is 0.42 ms at ℓ/64 and 0.21 ms at ℓ/128:
+#: 0.025 finest cells at both, well inside `FINEST_PAD`'s cell of slack (`tifish validate
+#: free-forecast`).
 FORECAST_BASELINE = 5e-5
 ALL_SIX = ((True, True, True), (True, True, True))
 

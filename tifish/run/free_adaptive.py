@@ -11,8 +11,9 @@ the regrids are told about the body's future, which a free body does not know:
 - the finest level is tagged around the body's *forecast* points until the next regrid
   (`tifish.body.free.FreeBody.forecast`: the deformation at each time, placed by the centre
   and rotation extrapolated to second order from the trajectory), taken afresh at every regrid
-  (`Adaptive`'s ``forecast``); the forecast error over the longest interval is a fraction of
-  the one cell of slack in `FINEST_PAD` (measured: `tifish.body.free.FORECAST_REACH`), and
+  (`Adaptive`'s ``forecast``); the forecast error over the longest interval is 0.025 of a
+  finest cell at ℓ/64 and ℓ/128, against the one cell of slack in `FINEST_PAD` (`tifish
+  validate free-forecast`; `tifish.body.free.FORECAST_BASELINE`), and
   should the body ever leave the finest level anyway, the support check before the stress
   sampling and after each forcing (`tifish.amr.patch.FinestLevelBody`) stops the run with a
   clear message rather than interpolate from a coarser level;
