@@ -22,6 +22,13 @@ Presets: ``quick`` (16 cells/ℓ, 3 beats) and ``full`` (28, 6 beats) on one uni
 refined by 4, the finest around the forecast body and where |ω| > 25 1/s; margin 1 ℓ), the
 prescribed rerun on the same level 0 with its finer levels adapting to the prescribed body.
 
+Measured on the adaptive hierarchy (3 beats, stress surface caps mirrored, this 2-core CPU):
+beam_residual_rms 0.076 / 0.061 / 0.0501 / 0.0493 at ℓ/32 / 48 / 64 / 80 (the free run's own
+0.053 / 0.052 / 0.046 / 0.048), m_rel_diff 0.0043 / 0.0140 / 0.0139 / 0.0147, speed 5.9 / 7.1
+/ 7.7 / 8.3 ℓ/s, momentum_error 0.49 / 0.28 / 0.18 / 0.13 (342 / 665 / 1151 / 3053 s). The
+residual's excess over the free run's own is the rerun's net surge force (README, "Free
+swimming").
+
 Published speeds to compare with: about 8 ℓ/s for a 3 dpf cyclic swimmer (Müller & van Leeuwen
 2004, J Exp Biol 207), 7–21 ℓ/s in self-propelled CFD of 3 and 5 dpf larvae (Li et al. 2012,
 J Exp Biol 215). Must show: the free run stays finite to the end, m_rel_diff ≤ 0.02,
