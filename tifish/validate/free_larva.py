@@ -25,7 +25,9 @@ prescribed rerun on the same level 0 with its finer levels adapting to the presc
 Measured on the adaptive hierarchy (3 beats, stress surface caps mirrored, this 2-core CPU):
 beam_residual_rms 0.076 / 0.061 / 0.0501 / 0.0493 at ℓ/32 / 48 / 64 / 80 (the free run's own
 0.053 / 0.052 / 0.046 / 0.048), m_rel_diff 0.0043 / 0.0140 / 0.0139 / 0.0147, speed 5.9 / 7.1
-/ 7.7 / 8.3 ℓ/s, momentum_error 0.49 / 0.28 / 0.18 / 0.13 (342 / 665 / 1151 / 3053 s). The
+/ 7.7 / 8.3 ℓ/s, momentum_error 0.49 / 0.28 / 0.18 / 0.13 (342 / 665 / 1151 / 3053 s);
+``fine`` (ℓ/64, 6 beats, 4221 s beside other runs): beam_residual_rms 0.0497 (the free run's
+0.0455), m_rel_diff 0.0095, speed 8.54 ℓ/s, momentum_error 0.18: passes. The
 residual's excess over the free run's own is the rerun's net surge force (README, "Free
 swimming").
 
