@@ -50,13 +50,10 @@ def test_the_free_adaptive_run_swims_as_on_a_fixed_hierarchy(monkeypatch):
     from tifish.run import adaptive_loop
     from tifish.run.free_adaptive import FreeAdaptiveFlowRun
     from tifish.run.free_loop import FreeFlowRun
-    from tifish.run.refined_loop import RefinedFlowRun, motion_hierarchy
+    from tifish.run.refined_loop import RefinedFlowRun
 
     class FreeFixed(FreeFlowRun, RefinedFlowRun):
-        def _domain(self, kin, h):
-            self.hier, dom = motion_hierarchy(kin, self.cfg, self.t_start, self.t_end,
-                                              level0=lambda h0: self._free_box(kin, h0))
-            return dom
+        """The free body on a hierarchy over the free box, fixed over the prescribed path."""
 
     monkeypatch.setattr(adaptive_loop, "MAX_INTERVAL", 3)
     monkeypatch.setattr(adapt, "LOOKAHEAD", 1)

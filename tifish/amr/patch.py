@@ -162,7 +162,7 @@ class FinestLevelBody:
     def apply(self, flow, dt: float) -> None:
         # a free body's points at t + dt are known only once it has taken the fluid's
         # momentum (inside its apply): those are checked after it, before the scatter
-        free = getattr(self.body, "moves_freely", False)
+        free = self.body.moves_freely
         if not free and (self.body.motion is not None or not self._checked):
             self._check(flow.time + dt)
             self._checked = True

@@ -129,9 +129,7 @@ class FreeBody(ImmersedBody):
     orientation, velocity, angular_velocity) from t_start on.
     """
 
-    #: Its points at the next step are known only inside `apply` (the support check of a
-    #: refined run follows the forcing: `tifish.amr.patch.FinestLevelBody`).
-    moves_freely = True
+    moves_freely = True     # `ImmersedBody.moves_freely`
 
     def __init__(self, shape: Shape, volumes, t_start: float, centre, orientation,
                  density: float, gravity=(0.0, 0.0, 0.0), velocity=(0.0, 0.0, 0.0),

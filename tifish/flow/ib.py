@@ -74,6 +74,11 @@ class ImmersedBody:
     ``history`` list of (t, force, torque).
     """
 
+    #: Whether its points at the next step are known only inside `apply` (a free body,
+    #: `tifish.body.free.FreeBody`): a refined run then checks their support after the
+    #: forcing (`tifish.amr.patch.FinestLevelBody`).
+    moves_freely = False
+
     def __init__(self, positions: np.ndarray, volumes, motion: Motion | None = None,
                  velocity=(0.0, 0.0, 0.0), kernel: str = "roma3", iterations: int = 3,
                  centre=None, precondition: bool = True):

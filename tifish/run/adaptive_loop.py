@@ -37,7 +37,8 @@ class AdaptiveFlowRun(RefinedFlowRun):
 
     def _domain(self, kin, h: float):
         self.hier, dom = motion_hierarchy(kin, self.cfg, self.t_start, self.t_end,
-                                          span=(self.t_start, self.t_start))
+                                          span=(self.t_start, self.t_start),
+                                          level0=lambda h0: self._box(kin, h0))
         return dom
 
     def _make_solver(self, h: float):
@@ -52,7 +53,7 @@ class AdaptiveFlowRun(RefinedFlowRun):
                              f"give one per refined level ({self.cfg.levels - 1})")
         flow = self._amr_flow()
         self.adapt = Adaptive(TagRule(thresholds, body_pad=FINEST_PAD, buffer=BUFFER),
-                              self._body_points, self._point_speed(), max_interval=MAX_INTERVAL,
+                              self._body_points, self.body_speed, max_interval=MAX_INTERVAL,
                               t_end=self.t_end, forecast=self.forecast)
         self._cells: list = []
         self._adapted = False
@@ -61,11 +62,6 @@ class AdaptiveFlowRun(RefinedFlowRun):
     #: Whether `_body_points` forecasts from the state now (a free body) rather than reads a
     #: prescribed motion (`tifish.amr.adapt.Adaptive`'s ``forecast``).
     forecast = False
-
-    def _point_speed(self) -> float:
-        """The body's largest point speed (m/s) over the run (the cadence's floor)."""
-        t = np.linspace(self.t_start, self.t_end, 200)
-        return float(np.max(np.linalg.norm(self.kin.centreline_world(t, 1), axis=-1)))
 
     def _forcing(self, body):
         from tifish.amr.patch import FinestPatch

@@ -7,7 +7,8 @@ needs of the flow only interpolation and spreading, which the finest level's box
 (`tifish.amr.patch.FinestPatch`) gives it as it gives a prescribed body. What changes is what
 the regrids are told about the body's future, which a free body does not know:
 
-- level 0 is the free run's box (the prescribed motion's, stretched by its travel both ways);
+- level 0 is the free run's box (`FreeFlowRun._box`: the prescribed motion's, stretched by
+  its travel both ways);
 - the finest level is tagged around the body's *forecast* points until the next regrid
   (`tifish.body.free.FreeBody.forecast`: the deformation at each time, placed by the centre
   and rotation extrapolated to second order from the trajectory), taken afresh at every regrid
@@ -33,7 +34,7 @@ import numpy as np
 
 from tifish.run.adaptive_loop import MAX_INTERVAL, AdaptiveFlowRun
 from tifish.run.free_loop import FreeFlowRun
-from tifish.run.refined_loop import FINEST_PAD, STRESS_STENCIL, motion_hierarchy
+from tifish.run.refined_loop import FINEST_PAD, STRESS_STENCIL
 
 #: The free centre's speed bound over the prescribed path's fastest centre-of-mass speed.
 TRAVEL_BOUND = 2.0
@@ -43,12 +44,6 @@ class FreeAdaptiveFlowRun(FreeFlowRun, AdaptiveFlowRun):
     """A free swimmer on an adaptive hierarchy (module docstring)."""
 
     forecast = True
-
-    def _domain(self, kin, h: float):
-        self.hier, dom = motion_hierarchy(kin, self.cfg, self.t_start, self.t_end,
-                                          span=(self.t_start, self.t_start),
-                                          level0=lambda h0: self._free_box(kin, h0))
-        return dom
 
     def _body_points(self, t: float) -> np.ndarray:
         return self.body.forecast(t)

@@ -74,10 +74,7 @@ class FreeFlowRun(FlowRun):
         self.travel_factor = float(travel_factor)
         super().__init__(kin, cfg)
 
-    def _domain(self, kin, h: float):
-        return self._free_box(kin, h)
-
-    def _free_box(self, kin, h: float):
+    def _box(self, kin, h: float):
         """The prescribed motion's box (cells h, m) stretched by ``travel_factor`` times the
         prescribed path's travel along it, both ways."""
         from tifish.run.domain import Domain, motion_domain, round_cells

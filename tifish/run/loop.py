@@ -51,6 +51,9 @@ class FlowRun:
         h = cfg.cell_size(length)
         self.t_start = float(kin.seq.time[0])
         self.t_end = float(kin.seq.time[-1] if cfg.duration is None else self.t_start + cfg.duration)
+        #: the body's largest point speed (m/s) over the run, of the prescribed motion
+        self.body_speed = float(np.max(np.linalg.norm(
+            kin.centreline_world(np.linspace(self.t_start, self.t_end, 200), 1), axis=-1)))
         self.domain = self._domain(kin, h)
         self.solver = self._make_solver(h)
         spacing = cfg.point_spacing * h
@@ -79,11 +82,13 @@ class FlowRun:
         self.wall_s = 0.0
         self.frames: dict[str, list] = {k: [] for k in FRAME_KEYS}
         self.next_output = 0
-        self.body_speed = float(np.max(np.linalg.norm(
-            kin.centreline_world(np.linspace(self.t_start, self.t_end, 200), 1), axis=-1)))
 
     # --- hooks (a free-swimming run, tifish.run.free_loop, overrides these) -------------
     def _domain(self, kin, h: float):
+        return self._box(kin, h)
+
+    def _box(self, kin, h: float):
+        """The flow's box in cells of h (m): the uniform grid, or a hierarchy's level 0."""
         return motion_domain(kin, h, self.cfg.margin * kin.length, self.t_end)
 
     def _make_solver(self, h: float):

@@ -79,7 +79,8 @@ class RefinedFlowRun(FlowRun):
     (``forcing`` the hook that puts it on the finest level)."""
 
     def _domain(self, kin, h: float):
-        self.hier, dom = motion_hierarchy(kin, self.cfg, self.t_start, self.t_end)
+        self.hier, dom = motion_hierarchy(kin, self.cfg, self.t_start, self.t_end,
+                                          level0=lambda h0: self._box(kin, h0))
         return dom
 
     def finest_cell(self) -> float:
@@ -99,12 +100,11 @@ class RefinedFlowRun(FlowRun):
         from tifish.flow.boundary import Boundary
         from tifish.flow.grid import real_type
 
-        t = np.linspace(self.t_start, self.t_end, 200)
-        speed = float(np.max(np.linalg.norm(self.kin.centreline_world(t, 1), axis=-1)))
         # the uniform run's criterion rms(h ∇·u) ≤ tol · rms|u| with the body's speed as the
         # velocity scale (most of the box is at rest)
         return AMRFlow(hier or self.hier, real_type(), self.cfg.density, self.cfg.viscosity,
-                       tolerance=self.cfg.pressure_tolerance, velocity_scale=max(speed, 1e-6),
+                       tolerance=self.cfg.pressure_tolerance,
+                       velocity_scale=max(self.body_speed, 1e-6),
                        boundary=Boundary.closed_box(), reuse=reuse)
 
     def _forcing(self, body):

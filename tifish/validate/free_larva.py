@@ -129,25 +129,14 @@ def same_grid(free):
     """The prescribed run's class on the free run's grid ("the same grid"): its box, or on a
     hierarchy its level 0 (the finer levels adapt to the prescribed body as they did to the
     free one)."""
+    from tifish.run.adaptive_loop import AdaptiveFlowRun
     from tifish.run.loop import FlowRun
 
-    if free.cfg.levels == 1:
-        class SameGrid(FlowRun):
-            def _domain(self, kin, h):
-                return free.domain
+    class SameGrid(FlowRun if free.cfg.levels == 1 else AdaptiveFlowRun):
+        def _box(self, kin, h):
+            return free.domain
 
-        return SameGrid
-    from tifish.run.adaptive_loop import AdaptiveFlowRun
-    from tifish.run.refined_loop import motion_hierarchy
-
-    class SameLevel0(AdaptiveFlowRun):
-        def _domain(self, kin, h):
-            self.hier, dom = motion_hierarchy(kin, self.cfg, self.t_start, self.t_end,
-                                              span=(self.t_start, self.t_start),
-                                              level0=lambda h0: free.domain)
-            return dom
-
-    return SameLevel0
+    return SameGrid
 
 
 def run(preset: str = "quick") -> dict:
