@@ -199,19 +199,27 @@ def test_killed_worker_task_reruns_elsewhere(study):
             overrides={**OVERRIDES, "checkpoint_every": 0.0}, quiet=True)))
         thread.start()
         killed = None
+        runner = None
         checkpoint = checkpoint_path(out / "fish0.results.h5")
         # the workers compile every kernel cold first: on a shared 2-core machine under load
         # that took more than 150 s once (the cold clean-clone run of this session)
         deadline = time.monotonic() + 300
         while killed is None and time.monotonic() < deadline and thread.is_alive():
-            if checkpoint.exists():
+            if runner is None:
+                # Which worker runs fish0 is asked before its checkpoint exists: a worker busy
+                # compiling answers late, and asking after the checkpoint appeared let the
+                # task finish first under load (killed stayed None).
                 running = watcher.run(lambda dask_worker: (os.getpid(), [
                     str(ts.key) for ts in dask_worker.state.executing]))
                 for addr, (pid, keys) in running.items():
                     if any("simulate-fish0" in k for k in keys):
-                        os.kill(pid, signal.SIGKILL)
-                        killed = (addr, pid)
-            time.sleep(0.1)
+                        runner = (addr, pid)
+                time.sleep(0.1)
+            elif checkpoint.exists():
+                os.kill(runner[1], signal.SIGKILL)
+                killed = runner
+            else:
+                time.sleep(0.005)
         thread.join(timeout=240)
     assert killed is not None and not thread.is_alive()
     report = box["report"]
