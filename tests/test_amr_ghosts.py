@@ -57,8 +57,12 @@ def test_cell_ghosts_exact_on_quadratics(ratio):
 def test_face_ghosts_exact_on_quadratics():
     h = _hier(4, n0=16)
     crs, fine = h.levels
-    fn = lambda X: 0.5 + X[:, 0] ** 2 - X[:, 1] * X[:, 2] + 2 * X[:, 2]
+    point = lambda X: 0.5 + X[:, 0] ** 2 - X[:, 1] * X[:, 2] + 2 * X[:, 2]
     for axis in range(3):
+        # the faces hold means over their h × h squares: on a quadratic, the point value +
+        # h²/24 (∂pp + ∂qq) over the face's plane (here ∂xx = 2 on faces not normal to x)
+        def fn(X, hh=None):
+            return point(X) + (0.0 if axis == 0 else hh ** 2 / 12.0)
         arrs = []
         for lay in (crs, fine):
             a = np.full(face_size(lay, axis), np.nan)
@@ -71,7 +75,7 @@ def test_face_ghosts_exact_on_quadratics():
                 X[:, axis] -= 0.5 * lay.h
                 own = np.all((loc >= lay.ghost) & (loc <= lay.ghost + lay.block
                              - (np.arange(3) != axis)), axis=1)
-                vals = np.where(own, fn(X), np.nan)
+                vals = np.where(own, fn(X, lay.h), np.nan)
                 a[face_flat(lay, s, loc, axis)] = vals
             arrs.append(a)
         # coarse ghosts from level 0's own table first (periodic copies; far from the fine)
@@ -85,7 +89,7 @@ def test_face_ghosts_exact_on_quadratics():
         F = fine.blocks[slot] * fine.block + loc - fine.ghost
         X = h.origin + (F + 0.5) * fine.h
         X[:, axis] -= 0.5 * fine.h
-        assert np.max(np.abs(out[t.rows] - fn(X))) < 1e-11
+        assert np.max(np.abs(out[t.rows] - fn(X, fine.h))) < 1e-11
 
 
 def test_improper_nesting_refused():

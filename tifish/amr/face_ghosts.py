@@ -18,7 +18,8 @@ by a copy row of the ghost table, as are the faces outside the own set (ghosts):
   fine nodes are at +½, +3/2 and P̃ at -r/2 fine cells; for the normal component the fine
   nodes are the face on the side (0) and the next one (+1), P̃ the coarse face at -r;
 - off the level elsewhere (edges, corners): a triquadratic interpolation of the 27 coarse
-  faces of the staggered coarse lattice nearest the fine face (O(h³)).
+  faces of the staggered coarse lattice nearest the fine face (O(h³));
+- either way with the coarse face means converted to the fine faces' (`MEAN_CONSISTENT`).
 
 Coarse values are read from the parent's ghosted block storage (the parent's ghosts are
 filled first, coarse to fine).
@@ -247,7 +248,8 @@ def build_face_ghost_table(level: LevelLayout, parent: LevelLayout | None, ratio
                 cnt.append(c_)
                 srcs.append(s_)
                 pars.append(np.ones(len(s_), dtype=np.int64) if fn is _corner_rows else
-                            np.tile(np.r_[np.ones(len(TANGENTIAL) ** 2, dtype=np.int64),
+                            np.tile(np.r_[np.ones(len(TANGENTIAL) ** 2 + 6 * MEAN_CONSISTENT,
+                                                  dtype=np.int64),
                                           0, 0, 0], len(r_)))
                 ws.append(w_)
     count = np.concatenate(cnt)
@@ -279,6 +281,11 @@ def _parent_faces(parent, axis, ps, origin, nodes):
 # measured on amr-tgv and changed its error by under 3 %: the error there does not come
 # from this interpolation.
 TANGENTIAL = (-1.0, 0.0, 1.0)
+#: Convert coarse face means (over H²) to the fine faces' (over h²) in the rows: a mean is
+#: the point value + h²/24 (∂pp + ∂qq) in the face's plane, so add -(1 - 1/r²)/24 H² (∂pp +
+#: ∂qq) at the central coarse node. Uncorrected, the ghost is off by O(H²), a viscous flux
+#: across the coarse-fine face by O(H) (amr-tgv's err_ratio_stokes 1.53 → 0.945, n0 32).
+MEAN_CONSISTENT = True
 
 
 def _lattice(F: np.ndarray, r: int, axis: int) -> np.ndarray:
@@ -298,7 +305,11 @@ def _corner_rows(level, parent, r, axis, F, slot, dst):
     idx, wts = [], []
     for d in np.ndindex(3, 3, 3):
         idx.append(_parent_faces(parent, axis, ps, origin, c + (np.asarray(d) - 1)[None, :]))
-        wts.append(q[0][:, d[0]] * q[1][:, d[1]] * q[2][:, d[2]])
+        wk = q[0][:, d[0]] * q[1][:, d[1]] * q[2][:, d[2]]
+        off = np.asarray(d) - 1         # MEAN_CONSISTENT: second differences at node c
+        if MEAN_CONSISTENT and not off[axis] and np.abs(off).sum() <= 1:
+            wk = wk - (1.0 - 1.0 / r ** 2) / 24.0 * (1.0 if any(off) else -4.0)
+        wts.append(wk)
     return (dst, np.full(len(dst), 27, dtype=np.int64), np.stack(idx, 1).reshape(-1),
             np.stack(wts, 1).reshape(-1))
 
@@ -346,6 +357,16 @@ def _normal_rows(level, parent, r, axis, F, slot, dst):
             node[m, t2] += int(d2)
             idx.append(_parent_faces(parent, axis, ps, origin, node))
             wts.append(w[:, 0] * q1[:, i1] * q2[:, i2])
+    if MEAN_CONSISTENT:     # P̃ to the fine faces' convention; along the side's normal the
+        eye = np.eye(3, dtype=np.int64)     # differences go one-sided into the footprint
+        cshift = -(1.0 - 1.0 / r ** 2) / 24.0
+        for q in [q for q in range(3) if q != axis]:
+            one_sided = a == q
+            step = np.where(one_sided[:, None], -sigma[:, None] * eye[q], eye[q])
+            base = np.where(one_sided[:, None], c, c - step)
+            for k, wk in enumerate((1.0, -2.0, 1.0)):
+                idx.append(_parent_faces(parent, axis, ps, origin, base + k * step))
+                wts.append(w[:, 0] * cshift * wk)
     idx += [face_flat(level, slot, f, axis) for f in fine]
     wts += [w[:, 1], w[:, 2], w[:, 3]]
     return (dst, np.full(len(dst), len(idx), dtype=np.int64), np.stack(idx, 1).reshape(-1),

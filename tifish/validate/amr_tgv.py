@@ -45,6 +45,32 @@ A vortex carried by a uniform stream (0.5, 0.25) U across the coarse-fine bounda
 single mode (level-0 order 2.4): ratio 1.78 and 2.20 at n0 16 and 32 (T 0.1), 1.58 and 1.76
 without the tangential refluxing; so flow through the boundary costs more than the two-mode
 flow shows, and ``passed`` keeps the issue's target on the vortex's ``err_ratio``.
+
+Where the vortex's composite error comes from (n0 32, T 0.1, measured with the case's
+functions and ν changed). It is convective: at Re 5000 the composite error is 1.42e-4, at
+Re 50 1.36e-4 (ratios 3.72 and 4.91). It grows linearly from the first step (8.8e-6 after
+one, 1.74e-4 after 20, 3.52e-4 after 40), and it is largest inside the refined patch, a
+smooth flow across it closed by a return flow outside: the projected image of a jump on the
+coarse-fine boundary. A projection alone shows the jump. Take the vortex plus
+0.01 ∇(cos 2x + cos 2y) (face means): level 0 alone removes the gradient to 2.8e-16, because
+a one-dimensional mode is a discrete gradient exactly, but the composite grid leaves 1.43e-4
+and 3.57e-5 (n0 16, 32). Each level's convective term of the single mode is a discrete
+gradient ∇p_h plus an O(h²) truncation that is nearly a gradient too, so the two levels'
+potentials differ by O(h₀²) across the boundary. That jump is no composite gradient, so it
+stays in the velocity: second order (order 2.3 here) against level 0's superconvergent 3.1.
+A quartic tangential interpolation and a cubic normal one in the cell ghosts change the ratio
+by under 3 % (4.91 → 4.83). Converting the coarse cell means to the fine convention in the
+pressure's ghosts cuts the projection test's error 3.6× (3.57e-5 → 9.9e-6) but raises the
+vortex's ratio (3.72 → 5.42 at Re 5000), so it was not kept.
+
+``err_ratio_stokes`` tests the viscous coarse-fine fluxes with the same exact solution
+at amplitude `STOKES_SPEED` (Re 0.005; level 0's error is then the ordinary O(h²) of its
+decay rate). It is the composite error over level 0's alone, with the same dt, and
+``stokes_order`` is the composite error's order. The fine faces' ghosts convert the coarse
+face means to the fine faces' convention (`tifish.amr.face_ghosts.MEAN_CONSISTENT`), which
+gives 0.935 and 0.945 at n0 16 and 32 (T 0.25, order 1.97). Without the conversion it was
+1.05 and 1.53 (order 1.45): there the error sat in a band of tangential velocity on both sides
+of the boundary.
 """
 from __future__ import annotations
 
@@ -54,19 +80,23 @@ import numpy as np
 
 from tifish.validate.tgv import DENSITY, NU, SPEED, WAVENUMBER
 
-PRESETS = {"quick": {"n0": (16, 32), "time": 0.1, "two_mode_n0": 16},
-           "full": {"n0": (16, 32, 64), "time": 1.0, "two_mode_n0": 32}}
+PRESETS = {"quick": {"n0": (16, 32), "time": 0.1, "two_mode_n0": 16, "stokes_time": 0.25},
+           "full": {"n0": (16, 32, 64), "time": 1.0, "two_mode_n0": 32, "stokes_time": 1.0}}
+#: The Stokes vortex's amplitude (m/s): Re = U/(kν) = 0.005, so the convective term is
+#: 10⁻⁴ of the viscous one and the same exact solution tests the viscous coarse-fine fluxes
+STOKES_SPEED = 1e-4
 TWO_MODE = (0.6, 0.4, 1.1)    # ψ = sin x sin y + B sin(2x + φ) sin(y + χ): (B, φ, χ)
 BOX = ((0.125, 0.25, 0.0), (0.5, 0.625, 1.0))      # fractions of the box
 COURANT = 0.25
 
 
-def exact(t: float, nu: float = NU):
-    """The exact face-mean velocity ``fn(points (m, 3), c, h)`` at time t (s): the mean over
-    the h × h face centred at each point (the finite-volume unknown; a face mean of
-    sin(ky) over [y - h/2, y + h/2] is sin(ky) · sin(kh/2) / (kh/2))."""
+def exact(t: float, nu: float = NU, speed: float = SPEED):
+    """The exact face-mean velocity ``fn(points (m, 3), c, h)`` at time t (s) of the vortex
+    of amplitude ``speed`` (m/s): the mean over the h × h face centred at each point (the
+    finite-volume unknown; a face mean of sin(ky) over [y - h/2, y + h/2] is
+    sin(ky) · sin(kh/2) / (kh/2))."""
     F = math.exp(-2.0 * nu * WAVENUMBER ** 2 * t)
-    k, U = WAVENUMBER, SPEED
+    k, U = WAVENUMBER, speed
 
     def fn(X, c, h):
         mean = math.sin(k * h / 2) / (k * h / 2)
@@ -168,29 +198,44 @@ def two_mode_ratio(n0: int, t_end: float, ratio: int = 4) -> dict:
             "err_two_mode_uniform": e_uni, "two_mode_n0": n0, "two_mode_steps": steps}
 
 
+def stokes_ratios(n0s, t_end: float) -> dict:
+    """``err_ratio_stokes`` (module docstring): the Stokes vortex on the composite grid over
+    level 0 alone (same dt, the viscous limit of the fine cells), per n0, and the composite
+    error's order over the two finest."""
+    ratios, errors = [], []
+    for n0 in n0s:
+        r = simulate(n0, t_end, speed=STOKES_SPEED)
+        u = simulate(n0, t_end, refined=False, dt=r["dt"], speed=STOKES_SPEED)
+        ratios.append(r["error"] / u["error"])
+        errors.append(r["error"])
+    order = math.log(errors[-2] / errors[-1]) / math.log(n0s[-1] / n0s[-2])
+    return {"err_ratio_stokes": ratios[-1], "err_ratio_stokes_per_n0": ratios,
+            "stokes_order": order}
+
+
 def simulate(n0: int, t_end: float, ratio: int = 4, refined: bool = True,
-             dt: float | None = None) -> dict:
-    """Run the vortex on the hierarchy with n0 level-0 cells per 2π (``refined`` False:
-    level 0 alone, the uniform grid) to ``t_end``; error and counts. dt: default from the
-    finest cells."""
+             dt: float | None = None, speed: float = SPEED) -> dict:
+    """Run the vortex (amplitude ``speed``, m/s; `STOKES_SPEED`: the Stokes vortex) on the
+    hierarchy with n0 level-0 cells per 2π (``refined`` False: level 0 alone, the uniform
+    grid) to ``t_end``; error and counts. dt: default from the finest cells."""
     from tifish.flow.cfl import stable_dt
 
     flow = _flow(n0, refined, ratio=ratio)
     hier = flow.hier
-    flow.set_velocity(exact(0.0))
+    flow.set_velocity(exact(0.0, speed=speed))
     flow.project(None)
     h_f = hier.finest.h
     if dt is None:      # the advective step of the finest cells within AB2's viscous limit
-        dt = stable_dt(2.0 * SPEED, h_f, NU, COURANT)
+        dt = stable_dt(2.0 * speed, h_f, NU, COURANT)
     steps = int(math.ceil(t_end / dt - 1e-9))
     dt = t_end / steps
     its = 0
     for _ in range(steps):
         flow.step(dt)
         its += flow.last_iterations
-    num, den = flow.velocity_error(exact(t_end))
+    num, den = flow.velocity_error(exact(t_end, speed=speed))
     return {"n0": n0, "steps": steps, "error": num / den, "dt": dt,
-            "max_div": flow.max_divergence() * h_f / SPEED,
+            "max_div": flow.max_divergence() * h_f / speed,
             "iterations_per_step": its / steps, "cells": hier.active_cells_per_level()}
 
 
@@ -213,6 +258,7 @@ def run(preset: str = "quick") -> dict:
     uniform_a = simulate(a["n0"], cfg["time"], refined=False, dt=b["dt"])
     reference_uniform = tgv.simulate(b["n0"], cfg["time"])
     two = two_mode_ratio(cfg["two_mode_n0"], cfg["time"])
+    stokes = stokes_ratios(cfg["n0"], cfg["stokes_time"])
     f64 = runtime.current()["precision"] == "f64"
     metrics = {
         "order": order,
@@ -222,6 +268,7 @@ def run(preset: str = "quick") -> dict:
         "err_uniform": uniform["error"],
         "uniform_order": math.log(uniform_a["error"] / uniform["error"]) / math.log(b["n0"] / a["n0"]),
         **two,
+        **stokes,
         "err_uniform_solver": reference_uniform["error"],
         "iterations_per_step": [r["iterations_per_step"] for r in runs],
         "cells_per_level": [r["cells"] for r in runs],
@@ -232,6 +279,6 @@ def run(preset: str = "quick") -> dict:
     # the issue's target stays the vortex's err_ratio; err_ratio_two_mode (a flow whose level-0
     # error is not superconvergent, module docstring) is reported beside it
     reference = {"order_min": 1.8, "err_ratio_max": 1.0, "max_div_max": div_max,
-                 "err_ratio_two_mode_max": 1.0}
+                 "err_ratio_two_mode_max": 1.0, "err_ratio_stokes_max": 1.0}
     passed = order >= 1.8 and metrics["err_ratio"] <= 1.0 and metrics["max_div"] <= div_max
     return {"metrics": metrics, "reference": reference, "passed": bool(passed)}
