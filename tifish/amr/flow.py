@@ -62,6 +62,7 @@ class LevelFlow:
         # the flow kernels (`kernels.amr_flow.flat`) take the k stride as 1
         assert all(r[3] == 1 for r in rows)
         self.lay = device.index_array(np.asarray(rows))
+        self.kernels = KF.for_level(layout, rows)     # compiled for this layout if large
         self.ghosts = [None] * 3
         self.own = [None] * 3            # the ghost rows that write own faces (`own_face_rows`)
         self.restrict = [None] * 3

@@ -46,7 +46,7 @@ def momentum_rhs(F, launch, new: int) -> None:
     for lf in F.levels:
         lay = lf.layout
         for c in range(3):
-            launch(KF.MOMENTUM_RHS[c], lf.u[c], lf.u[(c + 1) % 3], lf.u[(c + 2) % 3],
+            launch(lf.kernels.MOMENTUM_RHS[c], lf.u[c], lf.u[(c + 1) % 3], lf.u[(c + 2) % 3],
                    lf.H[c][new], lf.lay, lay.n_blocks, lay.block, lay.ghost, 1.0 / lay.h, F.nu)
     for l, groups in enumerate(F._flux_rows[1], start=1):
         crs, fine = F.levels[l - 1], F.levels[l]
@@ -63,8 +63,8 @@ def ab2_update(F, launch, new: int, a_new, a_old, **pressure) -> None:
     for l, lf in enumerate(F.levels):
         lay = lf.layout
         for c in range(3):
-            launch(KF.AB2_UPDATE[c], lf.u[c], lf.H[c][new], lf.H[c][1 - new], F.p[l], lf.lay,
-                   lay.n_blocks, lay.block, lay.ghost, a_new, a_old, pressure[f"gp{l}"])
+            launch(lf.kernels.AB2_UPDATE[c], lf.u[c], lf.H[c][new], lf.H[c][1 - new], F.p[l],
+                   lf.lay, lay.n_blocks, lay.block, lay.ghost, a_new, a_old, pressure[f"gp{l}"])
 
 
 def correct(F, launch) -> None:
@@ -72,7 +72,7 @@ def correct(F, launch) -> None:
     for lf, psi in zip(F.levels, F.psi):
         lay = lf.layout
         for c in range(3):
-            launch(KF.CORRECT[c], lf.u[c], psi, lf.lay, lay.n_blocks, lay.block, lay.ghost,
+            launch(lf.kernels.CORRECT[c], lf.u[c], psi, lf.lay, lay.n_blocks, lay.block, lay.ghost,
                    1.0 / lay.h)
 
 
@@ -80,7 +80,7 @@ def divergence(F, launch, out: list) -> None:
     """out = ∇·u on every level's interior cells."""
     for lf, o in zip(F.levels, out):
         lay = lf.layout
-        launch(KF.divergence, *lf.u, o, lf.lay, lay.n_blocks, lay.block, lay.ghost,
+        launch(lf.kernels.divergence, *lf.u, o, lf.lay, lay.n_blocks, lay.block, lay.ghost,
                1.0 / lay.h)
 
 

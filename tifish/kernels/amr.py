@@ -8,6 +8,8 @@ the block sizes as runtime arguments (no unrolled
 shape-dependent loops: cold compiles stay short). Index tables come from `tifish.amr.ghosts`
 and `tifish.amr.transfer`.
 """
+from types import SimpleNamespace
+
 import taichi as ti
 
 from tifish.kernels.threads import serial
@@ -87,40 +89,6 @@ def fill_ghosts(x: nd, parent: nd, copy_to: nd, copy_src: nd, copy_weight: nd,
 
 
 @ti.kernel
-def fill_and_smooth(x: nd, parent: nd, copy_to: nd, copy_src: nd, copy_weight: nd,
-                    n_copy: ti.i32, rows: nd, ptr: nd, src: nd, weight: nd, n_rows: ti.i32,
-                    parent_scale: float, rhs: nd, color: ti.i32, nb: ti.i32, B: ti.i32,
-                    n: ti.i32, g: ti.i32, h2: float):
-    """`ghost_copy` (n_copy rows), `ghost_fill` (n_rows) and a `smooth` half sweep in one
-    launch (its loops run in order): the V-cycle's half sweeps cost three launches each
-    otherwise, and on levels of a few thousand cells the launches are most of the time."""
-    copy_rows(x, copy_to, copy_src, copy_weight, n_copy)
-    fill_rows(x, parent, rows, ptr, src, weight, n_rows, parent_scale)
-    smooth_colour(x, rhs, color, nb, B, n, g, h2)
-
-
-@ti.kernel
-def laplacian(x: nd, out: nd, nb: ti.i32, B: ti.i32, n: ti.i32, g: ti.i32, inv_h2: float):
-    """out = ∇²x (7 points) on the interior cells (ghosts filled)."""
-    ti.loop_config(serialize=ti.static(serial()))
-    for s, i, j in ti.ndrange(nb, B, B):
-        for k in range(B):
-            idx = cell(s, i, j, k, n, g)
-            out[idx] = (nb_sum(x, idx, n) - 6.0 * x[idx]) * inv_h2
-
-
-@ti.kernel
-def residual(x: nd, rhs: nd, out: nd, nb: ti.i32, B: ti.i32, n: ti.i32, g: ti.i32,
-             inv_h2: float):
-    """out = rhs - ∇²x on the interior cells."""
-    ti.loop_config(serialize=ti.static(serial()))
-    for s, i, j in ti.ndrange(nb, B, B):
-        for k in range(B):
-            idx = cell(s, i, j, k, n, g)
-            out[idx] = rhs[idx] - (nb_sum(x, idx, n) - 6.0 * x[idx]) * inv_h2
-
-
-@ti.kernel
 def reflux(x: nd, xp: nd, out: nd, start: nd, coarse: nd, covered: nd, fine: nd, ghost: nd,
            h: float, H: float, scale: float):
     """out[c] += scale · (mean fine outward flux - coarse flux) / H at every coarse-fine face
@@ -170,87 +138,6 @@ def axpby(x: nd, y: nd, out: nd, a: float, b: float):
 
 
 @ti.kernel
-def axpby_interior(x: nd, y: nd, out: nd, a: float, b: float, nb: ti.i32, B: ti.i32, n: ti.i32,
-                   g: ti.i32):
-    """out = a x + b y on the interior cells (a level array is 3.4 times its interior at
-    B = 8 with two ghost layers: the solver's vectors need their ghosts only after a fill)."""
-    ti.loop_config(serialize=ti.static(serial()))
-    for s, i, j in ti.ndrange(nb, B, B):
-        for k in range(B):
-            idx = cell(s, i, j, k, n, g)
-            out[idx] = a * x[idx] + b * y[idx]
-
-
-@ti.kernel
-def block_dot(x: nd, y: nd, mask: nd, partial: nd, nb: ti.i32, B: ti.i32, n: ti.i32,
-              g: ti.i32, base: ti.i32):
-    """partial[base + s] = Σ mask · x · y over the interior of block s (float64; one block
-    per thread and no atomics, so every backend sums the same way; ``base``: the level's
-    first entry, so that every level's sums come back in one download)."""
-    ti.loop_config(serialize=ti.static(serial()))
-    for s in range(nb):
-        acc = ti.cast(0.0, ti.f64)
-        for i in range(B):
-            for j in range(B):
-                for k in range(B):
-                    idx = cell(s, i, j, k, n, g)
-                    acc += ti.cast(mask[idx], ti.f64) * ti.cast(x[idx], ti.f64) \
-                        * ti.cast(y[idx], ti.f64)
-        partial[base + s] = acc
-
-
-@ti.kernel
-def subtract_and_square(b: nd, r: nd, mask: nd, partial: nd, nb: ti.i32, B: ti.i32,
-                        n: ti.i32, g: ti.i32, base: ti.i32):
-    """r = b - r on the interior cells and partial[base + s] = Σ mask · r² over block s:
-    a residual's last two passes (`axpby_interior`, `block_dot`) in one, the same values."""
-    ti.loop_config(serialize=ti.static(serial()))
-    for s in range(nb):
-        acc = ti.cast(0.0, ti.f64)
-        for i in range(B):
-            for j in range(B):
-                for k in range(B):
-                    idx = cell(s, i, j, k, n, g)
-                    v = b[idx] - r[idx]
-                    r[idx] = v
-                    acc += ti.cast(mask[idx], ti.f64) * ti.cast(v, ti.f64) * ti.cast(v, ti.f64)
-        partial[base + s] = acc
-
-
-@ti.kernel
-def block_sum(x: nd, mask: nd, partial: nd, nb: ti.i32, B: ti.i32, n: ti.i32, g: ti.i32,
-              base: ti.i32):
-    """partial[base + s] = Σ mask · x over the interior of block s (float64)."""
-    ti.loop_config(serialize=ti.static(serial()))
-    for s in range(nb):
-        acc = ti.cast(0.0, ti.f64)
-        for i in range(B):
-            for j in range(B):
-                for k in range(B):
-                    idx = cell(s, i, j, k, n, g)
-                    acc += ti.cast(mask[idx], ti.f64) * ti.cast(x[idx], ti.f64)
-        partial[base + s] = acc
-
-
-@ti.kernel
-def fill_interior(x: nd, c: float, nb: ti.i32, B: ti.i32, n: ti.i32, g: ti.i32):
-    """x = c on every interior cell (ghosts untouched)."""
-    ti.loop_config(serialize=ti.static(serial()))
-    for s, i, j in ti.ndrange(nb, B, B):
-        for k in range(B):
-            x[cell(s, i, j, k, n, g)] = c
-
-
-@ti.kernel
-def add_interior(x: nd, c: float, nb: ti.i32, B: ti.i32, n: ti.i32, g: ti.i32):
-    """x += c on every interior cell."""
-    ti.loop_config(serialize=ti.static(serial()))
-    for s, i, j in ti.ndrange(nb, B, B):
-        for k in range(B):
-            x[cell(s, i, j, k, n, g)] += c
-
-
-@ti.kernel
 def bottom_solve(x: nd, rhs: nd, rows: nd, ptr: nd, src: nd, weight: nd, sweeps: ti.i32,
                  nb: ti.i32, B: ti.i32, n: ti.i32, g: ti.i32, h2: float):
     """``sweeps`` lexicographic Gauss-Seidel sweeps of ∇²x = rhs on a small uniform level
@@ -266,3 +153,158 @@ def bottom_solve(x: nd, rhs: nd, rows: nd, ptr: nd, src: nd, weight: nd, sweeps:
             for s, i, j, k in ti.ndrange(nb, B, B, B):
                 idx = cell(s, i, j, k, n, g)
                 x[idx] = (nb_sum(x, idx, n) - h2 * rhs[idx]) * (1.0 / 6.0)
+
+
+def block_kernels(spec: tuple[int, int, int] | None = None) -> SimpleNamespace:
+    """The kernels that loop over a level's blocks, compiled for ``spec`` = (B, n, g) as
+    constants (None: the runtime arguments). They take the same arguments either way; with
+    constants a red-black half sweep on 8³ blocks costs 5.6 against 11.4 ns per cell here
+    (the strides fold into the addresses), so `for_layout` gives large blocks their own."""
+
+    @ti.func
+    def dims(B, n, g):
+        Bq, nq, gq = B, n, g
+        if ti.static(bool(spec)):
+            Bq, nq, gq = spec
+        return Bq, nq, gq
+
+    @ti.kernel
+    def fill_and_smooth(x: nd, parent: nd, copy_to: nd, copy_src: nd, copy_weight: nd,
+                        n_copy: ti.i32, rows: nd, ptr: nd, src: nd, weight: nd, n_rows: ti.i32,
+                        parent_scale: float, rhs: nd, color: ti.i32, nb: ti.i32, B_: ti.i32,
+                        n_: ti.i32, g_: ti.i32, h2: float):
+        """`ghost_copy` (n_copy rows), `ghost_fill` (n_rows) and a `smooth` half sweep in one
+        launch (its loops run in order): the V-cycle's half sweeps cost three launches each
+        otherwise, and on levels of a few thousand cells the launches are most of the time."""
+        B, n, g = dims(B_, n_, g_)
+        copy_rows(x, copy_to, copy_src, copy_weight, n_copy)
+        fill_rows(x, parent, rows, ptr, src, weight, n_rows, parent_scale)
+        smooth_colour(x, rhs, color, nb, B, n, g, h2)
+
+    @ti.kernel
+    def laplacian(x: nd, out: nd, nb: ti.i32, B_: ti.i32, n_: ti.i32, g_: ti.i32, inv_h2: float):
+        """out = ∇²x (7 points) on the interior cells (ghosts filled)."""
+        B, n, g = dims(B_, n_, g_)
+        ti.loop_config(serialize=ti.static(serial()))
+        for s, i, j in ti.ndrange(nb, B, B):
+            for k in range(B):
+                idx = cell(s, i, j, k, n, g)
+                out[idx] = (nb_sum(x, idx, n) - 6.0 * x[idx]) * inv_h2
+
+    @ti.kernel
+    def residual(x: nd, rhs: nd, out: nd, nb: ti.i32, B_: ti.i32, n_: ti.i32, g_: ti.i32,
+                 inv_h2: float):
+        """out = rhs - ∇²x on the interior cells."""
+        B, n, g = dims(B_, n_, g_)
+        ti.loop_config(serialize=ti.static(serial()))
+        for s, i, j in ti.ndrange(nb, B, B):
+            for k in range(B):
+                idx = cell(s, i, j, k, n, g)
+                out[idx] = rhs[idx] - (nb_sum(x, idx, n) - 6.0 * x[idx]) * inv_h2
+
+    @ti.kernel
+    def axpby_interior(x: nd, y: nd, out: nd, a: float, b: float, nb: ti.i32, B_: ti.i32,
+                       n_: ti.i32, g_: ti.i32):
+        """out = a x + b y on the interior cells (a level array is 3.4 times its interior at
+        B = 8 with two ghost layers: the solver's vectors need their ghosts only after a fill)."""
+        B, n, g = dims(B_, n_, g_)
+        ti.loop_config(serialize=ti.static(serial()))
+        for s, i, j in ti.ndrange(nb, B, B):
+            for k in range(B):
+                idx = cell(s, i, j, k, n, g)
+                out[idx] = a * x[idx] + b * y[idx]
+
+    @ti.kernel
+    def block_dot(x: nd, y: nd, mask: nd, partial: nd, nb: ti.i32, B_: ti.i32, n_: ti.i32,
+                  g_: ti.i32, base: ti.i32):
+        """partial[base + s] = Σ mask · x · y over the interior of block s (float64; one block
+        per thread and no atomics, so every backend sums the same way; ``base``: the level's
+        first entry, so that every level's sums come back in one download)."""
+        B, n, g = dims(B_, n_, g_)
+        ti.loop_config(serialize=ti.static(serial()))
+        for s in range(nb):
+            acc = ti.cast(0.0, ti.f64)
+            for i in range(B):
+                for j in range(B):
+                    for k in range(B):
+                        idx = cell(s, i, j, k, n, g)
+                        acc += ti.cast(mask[idx], ti.f64) * ti.cast(x[idx], ti.f64) \
+                            * ti.cast(y[idx], ti.f64)
+            partial[base + s] = acc
+
+    @ti.kernel
+    def subtract_and_square(b: nd, r: nd, mask: nd, partial: nd, nb: ti.i32, B_: ti.i32,
+                            n_: ti.i32, g_: ti.i32, base: ti.i32):
+        """r = b - r on the interior cells and partial[base + s] = Σ mask · r² over block s:
+        a residual's last two passes (`axpby_interior`, `block_dot`) in one, the same values."""
+        B, n, g = dims(B_, n_, g_)
+        ti.loop_config(serialize=ti.static(serial()))
+        for s in range(nb):
+            acc = ti.cast(0.0, ti.f64)
+            for i in range(B):
+                for j in range(B):
+                    for k in range(B):
+                        idx = cell(s, i, j, k, n, g)
+                        v = b[idx] - r[idx]
+                        r[idx] = v
+                        acc += ti.cast(mask[idx], ti.f64) * ti.cast(v, ti.f64) * ti.cast(v, ti.f64)
+            partial[base + s] = acc
+
+    @ti.kernel
+    def block_sum(x: nd, mask: nd, partial: nd, nb: ti.i32, B_: ti.i32, n_: ti.i32, g_: ti.i32,
+                  base: ti.i32):
+        """partial[base + s] = Σ mask · x over the interior of block s (float64)."""
+        B, n, g = dims(B_, n_, g_)
+        ti.loop_config(serialize=ti.static(serial()))
+        for s in range(nb):
+            acc = ti.cast(0.0, ti.f64)
+            for i in range(B):
+                for j in range(B):
+                    for k in range(B):
+                        idx = cell(s, i, j, k, n, g)
+                        acc += ti.cast(mask[idx], ti.f64) * ti.cast(x[idx], ti.f64)
+            partial[base + s] = acc
+
+    @ti.kernel
+    def fill_interior(x: nd, c: float, nb: ti.i32, B_: ti.i32, n_: ti.i32, g_: ti.i32):
+        """x = c on every interior cell (ghosts untouched)."""
+        B, n, g = dims(B_, n_, g_)
+        ti.loop_config(serialize=ti.static(serial()))
+        for s, i, j in ti.ndrange(nb, B, B):
+            for k in range(B):
+                x[cell(s, i, j, k, n, g)] = c
+
+    @ti.kernel
+    def add_interior(x: nd, c: float, nb: ti.i32, B_: ti.i32, n_: ti.i32, g_: ti.i32):
+        """x += c on every interior cell."""
+        B, n, g = dims(B_, n_, g_)
+        ti.loop_config(serialize=ti.static(serial()))
+        for s, i, j in ti.ndrange(nb, B, B):
+            for k in range(B):
+                x[cell(s, i, j, k, n, g)] += c
+
+    return SimpleNamespace(**{k: v for k, v in locals().items() if k in _BLOCK_KERNELS})
+
+
+_BLOCK_KERNELS = ("fill_and_smooth", "laplacian", "residual", "axpby_interior", "block_dot",
+                  "subtract_and_square", "block_sum", "fill_interior", "add_interior")
+#: the generic set, also as module names (``K.laplacian``) for callers without a layout
+GENERIC = block_kernels(None)
+(fill_and_smooth, laplacian, residual, axpby_interior, block_dot, subtract_and_square, block_sum,
+ fill_interior, add_interior) = (getattr(GENERIC, k) for k in _BLOCK_KERNELS)
+_specialised: dict = {}
+
+#: Blocks of at least this many cells a side get kernels with their sizes as constants: the
+#: refined levels (8³, 16³) and level 0, where the time goes; the multigrid's coarse levels
+#: (4³, 2³ blocks) keep the generic ones, so that a cold start compiles one extra set
+SPECIALISE_FROM = 8
+
+
+def for_layout(layout) -> SimpleNamespace:
+    """The block kernels for a `tifish.amr.layout.LevelLayout` (its block, n and ghost)."""
+    if layout.block < SPECIALISE_FROM:
+        return GENERIC
+    key = (int(layout.block), int(layout.n), int(layout.ghost))
+    if key not in _specialised:
+        _specialised[key] = block_kernels(key)
+    return _specialised[key]

@@ -7,6 +7,8 @@ faces' (block, i, j, k) strides). Ghosts are filled before every kernel here, so
 read straight through (no boundary branches); the component is a runtime argument, so each
 kernel compiles once per precision.
 """
+from types import SimpleNamespace
+
 import taichi as ti
 
 from tifish.kernels.threads import serial
@@ -22,10 +24,22 @@ def at(lay: ti.template(), row, s, i, j, k):
 
 
 @ti.func
-def strides(lay: ti.template(), row):
+def strides(lay: ti.template(), row: ti.template()):
     """Row ``row`` of ``lay`` as a vector (read once per kernel: ndarray reads inside a loop
-    are not hoisted, and `at` inside a loop reads four per access)."""
+    are not hoisted, and `at` inside a loop reads four per access); ``lay`` an ndarray or a
+    `ConstantStrides`, whose ints fold into the addresses."""
     return ti.Vector([lay[row, 0], lay[row, 1], lay[row, 2], lay[row, 3]])
+
+
+class ConstantStrides:
+    """The stride rows of one layout as Python ints, for kernels compiled for it: indexed
+    like ``lay`` (row, column)."""
+
+    def __init__(self, rows):
+        self.rows = tuple(tuple(int(v) for v in r) for r in rows)
+
+    def __getitem__(self, key):
+        return self.rows[key[0]][key[1]]
 
 
 @ti.func
@@ -35,9 +49,9 @@ def flat(st, s, i, j, k):
     return s * st[0] + i * st[1] + j * st[2] + k
 
 
-@ti.kernel
-def divergence(u0: nd, u1: nd, u2: nd, out: nd, lay: nd, nb: ti.i32, B: ti.i32, g: ti.i32,
-               inv_h: float):
+@ti.func
+def _divergence(u0: ti.template(), u1: ti.template(), u2: ti.template(), out: ti.template(),
+                lay: ti.template(), nb, B, g, inv_h):
     """out = ∇·u at every interior cell, 1/s."""
     sc, s0, s1, s2 = strides(lay, 0), strides(lay, 1), strides(lay, 2), strides(lay, 3)
     ti.loop_config(serialize=ti.static(serial()))
@@ -92,24 +106,9 @@ def _correct(f: ti.template(), phi: ti.template(), lay: ti.template(), c: ti.tem
             f[idx] -= coef * (phi[up] - phi[dn])
 
 
-@ti.kernel
-def correct_x(f: nd, phi: nd, lay: nd, nb: ti.i32, B: ti.i32, g: ti.i32, coef: float):
-    _correct(f, phi, lay, 0, nb, B, g, coef)
 
 
-@ti.kernel
-def correct_y(f: nd, phi: nd, lay: nd, nb: ti.i32, B: ti.i32, g: ti.i32, coef: float):
-    _correct(f, phi, lay, 1, nb, B, g, coef)
 
-
-@ti.kernel
-def correct_z(f: nd, phi: nd, lay: nd, nb: ti.i32, B: ti.i32, g: ti.i32, coef: float):
-    _correct(f, phi, lay, 2, nb, B, g, coef)
-
-
-#: `_correct` of components x, y, z (separate kernels: a compiled graph takes no
-#: template arguments)
-CORRECT = (correct_x, correct_y, correct_z)
 
 
 @ti.func
@@ -158,27 +157,9 @@ def _momentum_rhs(f: ti.template(), g1: ti.template(), g2: ti.template(), H: ti.
             H[base] = (nu * inv_h * lap - conv) * inv_h
 
 
-@ti.kernel
-def momentum_rhs_x(f: nd, g1: nd, g2: nd, H: nd, lay: nd, nb: ti.i32, B: ti.i32, g: ti.i32,
-                   inv_h: float, nu: float):
-    _momentum_rhs(f, g1, g2, H, lay, 0, nb, B, g, inv_h, nu)
 
 
-@ti.kernel
-def momentum_rhs_y(f: nd, g1: nd, g2: nd, H: nd, lay: nd, nb: ti.i32, B: ti.i32, g: ti.i32,
-                   inv_h: float, nu: float):
-    _momentum_rhs(f, g1, g2, H, lay, 1, nb, B, g, inv_h, nu)
 
-
-@ti.kernel
-def momentum_rhs_z(f: nd, g1: nd, g2: nd, H: nd, lay: nd, nb: ti.i32, B: ti.i32, g: ti.i32,
-                   inv_h: float, nu: float):
-    _momentum_rhs(f, g1, g2, H, lay, 2, nb, B, g, inv_h, nu)
-
-
-#: `_momentum_rhs` of components x, y, z (separate kernels: a compiled graph takes no
-#: template arguments)
-MOMENTUM_RHS = (momentum_rhs_x, momentum_rhs_y, momentum_rhs_z)
 
 
 @ti.func
@@ -194,28 +175,71 @@ def _ab2_update(f: ti.template(), h_new: ti.template(), h_old: ti.template(),
             idx, up, dn = face_cells(c, sf, sc, s, a, b, q, g)
             f[idx] += a_new * h_new[idx] - a_old * h_old[idx] - g_p * (p[up] - p[dn])
 
+# --- the kernels, per component and optionally per layout ----------------------------------
+def flow_kernels(spec: tuple | None = None) -> SimpleNamespace:
+    """``CORRECT``, ``MOMENTUM_RHS``, ``AB2_UPDATE`` (one kernel per component: a compiled
+    graph takes no template arguments, and a runtime component gave wrong momentum on the
+    Vulkan backend) and ``divergence``. ``spec`` = (B, g, stride rows): compiled for that
+    layout, its sizes and strides constants (the arguments B, g and ``lay`` are then not
+    read); None: from the arguments."""
+    Bc, gc, L = (spec[0], spec[1], ConstantStrides(spec[2])) if spec else (0, 0, None)
 
-@ti.kernel
-def ab2_update_x(f: nd, h_new: nd, h_old: nd, p: nd, lay: nd, nb: ti.i32, B: ti.i32, g: ti.i32,
-                 a_new: float, a_old: float, g_p: float):
-    _ab2_update(f, h_new, h_old, p, lay, 0, nb, B, g, a_new, a_old, g_p)
+    def component(c):
+        @ti.kernel
+        def correct(f: nd, phi: nd, lay: nd, nb: ti.i32, B: ti.i32, g: ti.i32, coef: float):
+            if ti.static(spec):
+                _correct(f, phi, L, c, nb, Bc, gc, coef)
+            else:
+                _correct(f, phi, lay, c, nb, B, g, coef)
+
+        @ti.kernel
+        def momentum_rhs(f: nd, g1: nd, g2: nd, H: nd, lay: nd, nb: ti.i32, B: ti.i32,
+                         g: ti.i32, inv_h: float, nu: float):
+            if ti.static(spec):
+                _momentum_rhs(f, g1, g2, H, L, c, nb, Bc, gc, inv_h, nu)
+            else:
+                _momentum_rhs(f, g1, g2, H, lay, c, nb, B, g, inv_h, nu)
+
+        @ti.kernel
+        def ab2_update(f: nd, h_new: nd, h_old: nd, p: nd, lay: nd, nb: ti.i32, B: ti.i32,
+                       g: ti.i32, a_new: float, a_old: float, g_p: float):
+            if ti.static(spec):
+                _ab2_update(f, h_new, h_old, p, L, c, nb, Bc, gc, a_new, a_old, g_p)
+            else:
+                _ab2_update(f, h_new, h_old, p, lay, c, nb, B, g, a_new, a_old, g_p)
+        return correct, momentum_rhs, ab2_update
+
+    @ti.kernel
+    def divergence(u0: nd, u1: nd, u2: nd, out: nd, lay: nd, nb: ti.i32, B: ti.i32, g: ti.i32,
+                   inv_h: float):
+        if ti.static(spec):
+            _divergence(u0, u1, u2, out, L, nb, Bc, gc, inv_h)
+        else:
+            _divergence(u0, u1, u2, out, lay, nb, B, g, inv_h)
+
+    per = [component(c) for c in range(3)]
+    return SimpleNamespace(CORRECT=tuple(k[0] for k in per), MOMENTUM_RHS=tuple(k[1] for k in per),
+                           AB2_UPDATE=tuple(k[2] for k in per), divergence=divergence)
 
 
-@ti.kernel
-def ab2_update_y(f: nd, h_new: nd, h_old: nd, p: nd, lay: nd, nb: ti.i32, B: ti.i32, g: ti.i32,
-                 a_new: float, a_old: float, g_p: float):
-    _ab2_update(f, h_new, h_old, p, lay, 1, nb, B, g, a_new, a_old, g_p)
+GENERIC = flow_kernels(None)
+CORRECT, MOMENTUM_RHS, AB2_UPDATE = GENERIC.CORRECT, GENERIC.MOMENTUM_RHS, GENERIC.AB2_UPDATE
+divergence = GENERIC.divergence
+_specialised: dict = {}
 
 
-@ti.kernel
-def ab2_update_z(f: nd, h_new: nd, h_old: nd, p: nd, lay: nd, nb: ti.i32, B: ti.i32, g: ti.i32,
-                 a_new: float, a_old: float, g_p: float):
-    _ab2_update(f, h_new, h_old, p, lay, 2, nb, B, g, a_new, a_old, g_p)
+def for_level(layout, rows) -> SimpleNamespace:
+    """The flow kernels for a level of ``layout`` whose arrays have stride ``rows`` (the
+    ``lay`` rows): compiled for it when its blocks are large (`kernels.amr.SPECIALISE_FROM`),
+    else the generic ones."""
+    from tifish.kernels.amr import SPECIALISE_FROM
 
-
-#: `_ab2_update` of components x, y, z (separate kernels: a compiled graph takes no
-#: template arguments)
-AB2_UPDATE = (ab2_update_x, ab2_update_y, ab2_update_z)
+    if layout.block < SPECIALISE_FROM:
+        return GENERIC
+    key = (int(layout.block), int(layout.ghost), tuple(tuple(int(v) for v in r) for r in rows))
+    if key not in _specialised:
+        _specialised[key] = flow_kernels(key)
+    return _specialised[key]
 
 
 @ti.kernel
