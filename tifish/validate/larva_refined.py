@@ -29,6 +29,12 @@ Measured (quick, 2676 s here): body load 1.141e-8 / 8.05e-9 / 6.88e-9 N m, conve
 the force on the body agree to 11 / 1 / 4 %, and both fall by 20–30 % per halving of the
 cell: the flow's force itself is not yet converged at ℓ/128 (about order 0.5 here). ``TIFISH_KEEP_RESULTS`` = a folder keeps
 each run's results.h5 there.
+Again on b7138d8 (the free steady swimmer, mirrored end caps, mean-consistent velocity
+ghosts; quick, 691 s): body load 14.55 / 10.52 / 9.18 nN m (0.33, 0.146, field 0.162);
+traction alone 9.18 / 8.32 / 8.19 (0.15, 0.016); immersed boundary 13.48 / 10.76 / 9.12
+(0.60, 0.180); power_balance_err 0.39 / 0.27 / 0.164. The traction alone is converged to
+2 % at ℓ/64 → ℓ/128; the body load and the boundary's own load agree at ℓ/128 (0.6 %) and
+still fall toward it.
 
 ``power_balance_err`` per run (`tifish.flow.energy.balance_metrics`: the body's work against
 the fluid's kinetic energy change and dissipation outside the body; the pass needs ≤ 0.05 at
