@@ -248,7 +248,7 @@ def build_face_ghost_table(level: LevelLayout, parent: LevelLayout | None, ratio
                 cnt.append(c_)
                 srcs.append(s_)
                 pars.append(np.ones(len(s_), dtype=np.int64) if fn is _corner_rows else
-                            np.tile(np.r_[np.ones(len(TANGENTIAL) ** 2 + 6 * MEAN_CONSISTENT,
+                            np.tile(np.r_[np.ones(len(TANGENTIAL) ** 2 + 2,
                                                   dtype=np.int64),
                                           0, 0, 0], len(r_)))
                 ws.append(w_)
@@ -350,23 +350,26 @@ def _normal_rows(level, parent, r, axis, F, slot, dst):
     q1 = lagrange_weights(TANGENTIAL, xi[m, t1])
     q2 = lagrange_weights(TANGENTIAL, xi[m, t2])
     idx, wts = [], []
+    # MEAN_CONSISTENT: second differences at c in the face's plane, (1, -2, 1) × cshift; along
+    # a tangential axis they fall on the 3×3 nodes, along the side's normal (a plane axis
+    # for a tangential component) they go one-sided into the footprint: c, c - σe, c - 2σe
+    cshift = -(1.0 - 1.0 / r ** 2) / 24.0 if MEAN_CONSISTENT else 0.0
+    second = {-1: 1.0, 0: -2.0, 1: 1.0}
+    normal_in_plane = a != axis
     for i1, d1 in enumerate(TANGENTIAL):
         for i2, d2 in enumerate(TANGENTIAL):
             node = c.copy()
             node[m, t1] += int(d1)
             node[m, t2] += int(d2)
             idx.append(_parent_faces(parent, axis, ps, origin, node))
-            wts.append(w[:, 0] * q1[:, i1] * q2[:, i2])
-    if MEAN_CONSISTENT:     # P̃ to the fine faces' convention; along the side's normal the
-        eye = np.eye(3, dtype=np.int64)     # differences go one-sided into the footprint
-        cshift = -(1.0 - 1.0 / r ** 2) / 24.0
-        for q in [q for q in range(3) if q != axis]:
-            one_sided = a == q
-            step = np.where(one_sided[:, None], -sigma[:, None] * eye[q], eye[q])
-            base = np.where(one_sided[:, None], c, c - step)
-            for k, wk in enumerate((1.0, -2.0, 1.0)):
-                idx.append(_parent_faces(parent, axis, ps, origin, base + k * step))
-                wts.append(w[:, 0] * cshift * wk)
+            shift = (np.where(t1 != axis, second.get(int(d1), 0.0) * (d2 == 0), 0.0)
+                     + np.where(t2 != axis, second.get(int(d2), 0.0) * (d1 == 0), 0.0)
+                     + np.where(normal_in_plane & (d1 == 0) & (d2 == 0), 1.0, 0.0))
+            wts.append(w[:, 0] * (q1[:, i1] * q2[:, i2] + cshift * shift))
+    e_in = np.eye(3, dtype=np.int64)[a] * sigma[:, None]       # into the fine footprint
+    for k, wk in ((1, -2.0), (2, 1.0)):     # zero weight where the normal is not in the plane
+        idx.append(_parent_faces(parent, axis, ps, origin, c - k * e_in))
+        wts.append(np.where(normal_in_plane, w[:, 0] * cshift * wk, 0.0))
     idx += [face_flat(level, slot, f, axis) for f in fine]
     wts += [w[:, 1], w[:, 2], w[:, 3]]
     return (dst, np.full(len(dst), len(idx), dtype=np.int64), np.stack(idx, 1).reshape(-1),
