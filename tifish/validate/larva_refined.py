@@ -34,7 +34,11 @@ ghosts; quick, 691 s): body load 14.55 / 10.52 / 9.18 nN m (0.33, 0.146, field 0
 traction alone 9.18 / 8.32 / 8.19 (0.15, 0.016); immersed boundary 13.48 / 10.76 / 9.12
 (0.60, 0.180); power_balance_err 0.39 / 0.27 / 0.164. The traction alone is converged to
 2 % at ℓ/64 → ℓ/128; the body load and the boundary's own load agree at ℓ/128 (0.6 %) and
-still fall toward it.
+still fall toward it. ℓ/256 over the same single beat (3140fc0, 2860 s, 2.30M active
+cells): body load 8.83 nN m, so ℓ/64 / ℓ/128 / ℓ/256 give convergence_ratio 0.26,
+finest_rel_diff 0.039 and an M-field difference of 0.040 (the full preset's cells; it asks
+two beats); traction alone 8.33 (within 1.7 % of ℓ/64's and ℓ/128's); immersed boundary
+8.80; power_balance_err 0.096.
 
 ``power_balance_err`` per run (`tifish.flow.energy.balance_metrics`: the body's work against
 the fluid's kinetic energy change and dissipation outside the body; the pass needs ≤ 0.05 at
