@@ -3,10 +3,11 @@
 Arrays are Taichi ndarrays, so each kernel compiles once per precision, however many levels
 and pools there are (a field argument would compile one copy per field). Interior loops run
 over ``ti.ndrange(n_blocks, B, B)`` rows with the k loop inside (a 4-D range costs three
-integer divisions per cell to unpack: the 7-point operator measured 49 ns per cell so), with
-the block sizes as runtime arguments (no unrolled
-shape-dependent loops: cold compiles stay short). Index tables come from `tifish.amr.ghosts`
-and `tifish.amr.transfer`.
+integer divisions per cell to unpack: the 7-point operator measured 49 ns per cell so). The
+block loops (`block_kernels`) exist twice: with the block sizes as runtime arguments (one
+compile serves every layout) and, for the layouts of large blocks (`for_layout`), with them
+as constants, which halves a smoothing sweep's cost for one more compile per layout. Index
+tables come from `tifish.amr.ghosts` and `tifish.amr.transfer`.
 """
 from types import SimpleNamespace
 

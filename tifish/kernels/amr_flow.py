@@ -4,8 +4,9 @@ right-hand side (conservative QUICK convection and the viscous term) and the AB2
 Arrays: a cell array (`tifish.amr.layout`) and three face arrays (`tifish.amr.face_ghosts`),
 each with its own strides, passed as ``lay`` (int32 (4, 4): row 0 the cells', rows 1-3 the
 faces' (block, i, j, k) strides). Ghosts are filled before every kernel here, so the loops
-read straight through (no boundary branches); the component is a runtime argument, so each
-kernel compiles once per precision.
+read straight through (no boundary branches). Each component has its own kernel
+(`flow_kernels`), compiled once per precision, or once per layout of large blocks
+(`for_level`: the sizes and strides as constants, `ConstantStrides`).
 """
 from types import SimpleNamespace
 
