@@ -7,11 +7,13 @@ import numpy as np
 from tifish.amr import device
 from tifish.amr.hierarchy import level0_block
 from tifish.amr.layout import LevelLayout
+from tifish.kernels import amr as K
 
 
 class MGLevel:
     """One multigrid level: a layout, its correction ``e``, right-hand side ``rhs`` and
-    scratch ``res``, and its tables to the ghost parent and the next coarser MG level."""
+    scratch ``res``, its block kernels (`tifish.kernels.amr.for_layout`), and its tables to
+    the ghost parent and the next coarser MG level."""
 
     def __init__(self, layout: LevelLayout, dtype, amr_level: int, kind: str = "amr"):
         self.layout = layout
@@ -20,6 +22,7 @@ class MGLevel:
         self.e = device.level_array(layout, dtype)
         self.rhs = device.level_array(layout, dtype)
         self.res = device.level_array(layout, dtype)
+        self.kernels = K.for_layout(layout)     # compiled for this layout if its blocks are large
         self.ghost_parent: MGLevel | None = None
         self.coarse: MGLevel | None = None
         self.ghosts_face = self.ghosts_all = None

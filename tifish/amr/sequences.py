@@ -27,13 +27,14 @@ def smooth(m, sweeps: int, scale: float, launch) -> None:
         for color in (0, 1):
             # a half sweep reads only the other colour's neighbours
             t = m.ghosts_colour[1 - color]
-            launch(K.for_layout(m.layout).fill_and_smooth, m.e, parent, t.copy_rows, t.copy_src,
+            launch(m.kernels.fill_and_smooth, m.e, parent, t.copy_rows, t.copy_src,
                    t.copy_weight, t.n_copy, t.rows, t.ptr, t.src, t.weight, t.n_rows, scale, m.rhs,
                    color, nb, B, n, g, h2)
 
 
 def _levels(P):
-    return [(l, lay, (lay.n_blocks, lay.block, lay.n, lay.ghost)) for l, lay in
+    """(level, its MG level's kernels, (n_blocks, B, n, g)) per refinement level."""
+    return [(l, P.levels[l].kernels, (lay.n_blocks, lay.block, lay.n, lay.ghost)) for l, lay in
             enumerate(P.hier.levels)]
 
 
@@ -44,28 +45,28 @@ def _sums(P, l: int) -> tuple:
 
 def dot(P, launch, x: list, y: list) -> None:
     """Per-block sums of x y over valid cells into ``P._sums`` (float64)."""
-    for l, lay, args in _levels(P):
+    for l, kern, args in _levels(P):
         sums, base = _sums(P, l)
-        launch(K.for_layout(lay).block_dot, x[l], y[l], P.masks[l], sums, *args, base)
+        launch(kern.block_dot, x[l], y[l], P.masks[l], sums, *args, base)
 
 
 def integral(P, launch, x: list) -> None:
     """Per-block sums of x over valid cells into ``P._sums``."""
-    for l, lay, args in _levels(P):
+    for l, kern, args in _levels(P):
         sums, base = _sums(P, l)
-        launch(K.for_layout(lay).block_sum, x[l], P.masks[l], sums, *args, base)
+        launch(kern.block_sum, x[l], P.masks[l], sums, *args, base)
 
 
 def add(P, launch, x: list, c) -> None:
     """x += c on every level's interior cells."""
-    for l, lay, args in _levels(P):
-        launch(K.for_layout(lay).add_interior, x[l], c, *args)
+    for l, kern, args in _levels(P):
+        launch(kern.add_interior, x[l], c, *args)
 
 
 def axpby(P, launch, x: list, y: list, out: list, a, b) -> None:
     """out = a x + b y on every level's interior cells."""
-    for l, lay, args in _levels(P):
-        launch(K.for_layout(lay).axpby_interior, x[l], y[l], out[l], a, b, *args)
+    for l, kern, args in _levels(P):
+        launch(kern.axpby_interior, x[l], y[l], out[l], a, b, *args)
 
 
 def synchronise(P, launch, x: list, kind: str = "face") -> None:
@@ -81,8 +82,8 @@ def apply(P, launch, x: list, out: list) -> None:
     """out = L x on the composite grid (x synchronised first)."""
     synchronise(P, launch, x)
     for l, lay in enumerate(P.hier.levels):
-        launch(K.for_layout(lay).laplacian, x[l], out[l], lay.n_blocks, lay.block, lay.n, lay.ghost,
-               1.0 / lay.h ** 2)
+        launch(P.levels[l].kernels.laplacian, x[l], out[l], lay.n_blocks, lay.block, lay.n,
+               lay.ghost, 1.0 / lay.h ** 2)
     for l in range(1, P.hier.n_levels):
         t = P.reflux_r[l]
         if t is not None:
@@ -95,26 +96,26 @@ def residual(P, launch, x: list, b: list, r: list) -> None:
     apply(P, launch, x, r)
     for l, lay in enumerate(P.hier.levels):
         sums, base = _sums(P, l)
-        launch(K.for_layout(lay).subtract_and_square, b[l], r[l], P.masks[l], sums, lay.n_blocks,
-               lay.block, lay.n, lay.ghost, base)
+        launch(P.levels[l].kernels.subtract_and_square, b[l], r[l], P.masks[l], sums,
+               lay.n_blocks, lay.block, lay.n, lay.ghost, base)
 
 
 def down(P, launch, r: list) -> None:
     """The V-cycle from r to the bottom (its Gauss-Seidel solve included)."""
     for l, (m, lay) in enumerate(zip(P.levels, P.hier.levels)):
-        launch(K.for_layout(lay).axpby_interior, r[l], r[l], m.rhs, 1.0, 0.0, lay.n_blocks,
+        launch(m.kernels.axpby_interior, r[l], r[l], m.rhs, 1.0, 0.0, lay.n_blocks,
                lay.block, lay.n, lay.ghost)
     # the corrections' ghosts are filled before every read (colour fills before each half
     # sweep, the face fill before the residual, the full fill before prolongation), so
     # only the interiors start from zero
     for m in P.mg:
-        launch(K.for_layout(m.layout).fill_interior, m.e, 0.0, *m.args())
+        launch(m.kernels.fill_interior, m.e, 0.0, *m.args())
     for m in P.mg[:-1]:
         smooth(m, P.pre, 0.0, launch)
         parent = m.ghost_parent.e if m.ghost_parent else m.e
         fill(m, m.e, parent, "face", 0.0, launch)
         nb, B, n, g = m.args()
-        launch(K.for_layout(m.layout).residual, m.e, m.rhs, m.res, nb, B, n, g,
+        launch(m.kernels.residual, m.e, m.rhs, m.res, nb, B, n, g,
                1.0 / m.layout.h ** 2)
         pflat, cflat = m.restrict
         launch(K.restrict_mean, m.res, m.coarse.rhs, pflat, cflat)
@@ -140,5 +141,5 @@ def up(P, launch, z: list, add: bool = False) -> None:
         launch(K.prolong_add, c.e, m.e, cf, pidx, w)
         smooth(m, P.post, 1.0, launch)
     for l, (m, lay) in enumerate(zip(P.levels, P.hier.levels)):
-        launch(K.for_layout(lay).axpby_interior, m.e, z[l] if add else m.e, z[l], 1.0,
+        launch(m.kernels.axpby_interior, m.e, z[l] if add else m.e, z[l], 1.0,
                1.0 if add else 0.0, lay.n_blocks, lay.block, lay.n, lay.ghost)

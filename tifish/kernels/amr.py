@@ -301,11 +301,17 @@ _specialised: dict = {}
 SPECIALISE_FROM = 8
 
 
+def per_layout(cache: dict, layout, key, build, generic) -> SimpleNamespace:
+    """``generic`` for a layout of blocks under `SPECIALISE_FROM` a side, else ``build(key)``,
+    compiled once per key (kept in ``cache``)."""
+    if layout.block < SPECIALISE_FROM:
+        return generic
+    if key not in cache:
+        cache[key] = build(key)
+    return cache[key]
+
+
 def for_layout(layout) -> SimpleNamespace:
     """The block kernels for a `tifish.amr.layout.LevelLayout` (its block, n and ghost)."""
-    if layout.block < SPECIALISE_FROM:
-        return GENERIC
     key = (int(layout.block), int(layout.n), int(layout.ghost))
-    if key not in _specialised:
-        _specialised[key] = block_kernels(key)
-    return _specialised[key]
+    return per_layout(_specialised, layout, key, block_kernels, GENERIC)

@@ -107,11 +107,6 @@ def _correct(f: ti.template(), phi: ti.template(), lay: ti.template(), c: ti.tem
             f[idx] -= coef * (phi[up] - phi[dn])
 
 
-
-
-
-
-
 @ti.func
 def _momentum_rhs(f: ti.template(), g1: ti.template(), g2: ti.template(), H: ti.template(),
                   lay: ti.template(), c: ti.template(), nb, B, g, inv_h, nu):
@@ -158,11 +153,6 @@ def _momentum_rhs(f: ti.template(), g1: ti.template(), g2: ti.template(), H: ti.
             H[base] = (nu * inv_h * lap - conv) * inv_h
 
 
-
-
-
-
-
 @ti.func
 def _ab2_update(f: ti.template(), h_new: ti.template(), h_old: ti.template(),
                 p: ti.template(), lay: ti.template(), c: ti.template(), nb, B, g, a_new, a_old,
@@ -175,6 +165,7 @@ def _ab2_update(f: ti.template(), h_new: ti.template(), h_old: ti.template(),
         for q in range(B):
             idx, up, dn = face_cells(c, sf, sc, s, a, b, q, g)
             f[idx] += a_new * h_new[idx] - a_old * h_old[idx] - g_p * (p[up] - p[dn])
+
 
 # --- the kernels, per component and optionally per layout ----------------------------------
 def flow_kernels(spec: tuple | None = None) -> SimpleNamespace:
@@ -219,7 +210,8 @@ def flow_kernels(spec: tuple | None = None) -> SimpleNamespace:
             _divergence(u0, u1, u2, out, lay, nb, B, g, inv_h)
 
     per = [component(c) for c in range(3)]
-    return SimpleNamespace(CORRECT=tuple(k[0] for k in per), MOMENTUM_RHS=tuple(k[1] for k in per),
+    return SimpleNamespace(CORRECT=tuple(k[0] for k in per),
+                           MOMENTUM_RHS=tuple(k[1] for k in per),
                            AB2_UPDATE=tuple(k[2] for k in per), divergence=divergence)
 
 
@@ -231,16 +223,12 @@ _specialised: dict = {}
 
 def for_level(layout, rows) -> SimpleNamespace:
     """The flow kernels for a level of ``layout`` whose arrays have stride ``rows`` (the
-    ``lay`` rows): compiled for it when its blocks are large (`kernels.amr.SPECIALISE_FROM`),
-    else the generic ones."""
-    from tifish.kernels.amr import SPECIALISE_FROM
+    ``lay`` rows): compiled for it when its blocks are large (`kernels.amr.per_layout`), else
+    the generic ones."""
+    from tifish.kernels.amr import per_layout
 
-    if layout.block < SPECIALISE_FROM:
-        return GENERIC
     key = (int(layout.block), int(layout.ghost), tuple(tuple(int(v) for v in r) for r in rows))
-    if key not in _specialised:
-        _specialised[key] = flow_kernels(key)
-    return _specialised[key]
+    return per_layout(_specialised, layout, key, flow_kernels, GENERIC)
 
 
 @ti.kernel
